@@ -1,0 +1,134 @@
+//! Command line: clap for mps-petsc's own arguments; PETSc options (`-ksp_type cg`, `-log_view`) are
+//! split off first and handed to PetscInitialize.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "mps-petsc",
+    version,
+    about = "MPI-parallel, PETSc-backed MPS solver for sloshing in rolling tanks",
+    after_help = "PETSc options (single dash, e.g. -ksp_type cg -pc_type gamg -ksp_monitor -log_view) may be \
+                  given anywhere and are passed to PETSc; they override the case's [solver] section.\n\
+                  `mps-petsc CASE.toml` is short for `mps-petsc run CASE.toml`."
+)]
+pub struct Cli {
+    /// Print no progress lines.
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a case.
+    Run {
+        /// The case file (TOML).
+        case: PathBuf,
+        /// Output directory (default: the case's output.directory).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+        /// Override a case key, e.g. --set numerics.l0=0.008 (repeatable).
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
+        /// Stop after this many steps (benchmarks).
+        #[arg(long)]
+        max_steps: Option<u64>,
+    },
+    /// Validate a case and print its summary.
+    Check {
+        case: PathBuf,
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
+    },
+    /// Analyse a run's series: peaks, phases, errors against a record; writes the roll plot.
+    Analyze {
+        /// A run's output directory (holding series.csv).
+        outdir: PathBuf,
+        /// Measured record (CSV with t_s and a roll column in degrees).
+        #[arg(long)]
+        experiment: Option<PathBuf>,
+        /// Roll column of the experiment file.
+        #[arg(long, default_value = "roll_water_deg")]
+        experiment_column: String,
+        /// Another run (e.g. the empty tank) to plot alongside.
+        #[arg(long)]
+        compare: Option<PathBuf>,
+        /// Analyse the last this many periods for amplitudes and phases.
+        #[arg(long, default_value_t = 5)]
+        periods: usize,
+    },
+    /// Installation check: solves 2D and 3D Poisson problems with a known solution through PETSc.
+    Selftest {
+        /// Grid points per direction.
+        #[arg(long, default_value_t = 64)]
+        n: usize,
+    },
+}
+
+/// Splits argv into mps-petsc's arguments and PETSc's. A PETSc option is a single-dash word of two or more
+/// characters (`-ksp_type`); its value is the next word unless that starts with '-' or names a case file.
+/// A bare `mps-petsc CASE.toml` becomes `mps-petsc run CASE.toml`.
+pub fn split_args(args: &[String]) -> (Vec<String>, Vec<String>) {
+    let mut ours = Vec::new();
+    let mut petsc = Vec::new();
+    let mut it = args.iter().peekable();
+    if let Some(prog) = it.next() {
+        ours.push(prog.clone());
+    }
+    while let Some(a) = it.next() {
+        let is_petsc = a.len() > 2
+            && a.starts_with('-')
+            && !a.starts_with("--")
+            && a[1..].chars().next().is_some_and(|c| c.is_ascii_alphabetic());
+        if is_petsc {
+            petsc.push(a.clone());
+            if let Some(next) = it.peek() {
+                if !next.starts_with('-') && !next.ends_with(".toml") {
+                    petsc.push((*next).clone());
+                    it.next();
+                }
+            }
+        } else {
+            ours.push(a.clone());
+        }
+    }
+    const SUBCOMMANDS: [&str; 6] = ["run", "check", "analyze", "selftest", "help", "--help"];
+    let first_positional = ours.iter().skip(1).position(|a| !a.starts_with('-'));
+    if let Some(k) = first_positional {
+        let a = &ours[k + 1];
+        if !SUBCOMMANDS.contains(&a.as_str()) && a.ends_with(".toml") {
+            ours.insert(k + 1, "run".into());
+        }
+    }
+    (ours, petsc)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(v: &[&str]) -> Vec<String> {
+        v.iter().map(|x| x.to_string()).collect()
+    }
+
+    #[test]
+    fn petsc_options_are_split_off_and_bare_case_means_run() {
+        let (ours, petsc) = split_args(&s(&[
+            "mps-petsc",
+            "cases/a.toml",
+            "-ksp_type",
+            "cg",
+            "-log_view",
+            "--out",
+            "x",
+            "-q",
+        ]));
+        assert_eq!(ours, s(&["mps-petsc", "run", "cases/a.toml", "--out", "x", "-q"]));
+        assert_eq!(petsc, s(&["-ksp_type", "cg", "-log_view"]));
+        let (ours, _) = split_args(&s(&["mps-petsc", "check", "a.toml"]));
+        assert_eq!(ours, s(&["mps-petsc", "check", "a.toml"]));
+    }
+}

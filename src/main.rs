@@ -1,0 +1,225 @@
+use anyhow::Context;
+use clap::Parser;
+use mps_petsc::case::{Case, MotionMode};
+use mps_petsc::cli::{split_args, Cli, Command};
+use mps_petsc::geometry::{Pose, Vec3};
+use mps_petsc::motion::Motion;
+use mps_petsc::particles::build_lattice;
+use mps_petsc::petsc::Petsc;
+use mps_petsc::{report, selftest, sim};
+use mpi::traits::*;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().collect();
+    let (ours, petsc_args) = split_args(&args);
+    // Usage errors and --help/--version are handled before MPI starts.
+    let cli = match Cli::try_parse_from(&ours) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    if let Command::Analyze { .. } = cli.command {
+        return match report::analyze(&cli.command) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        };
+    }
+    let Some(universe) = mpi::initialize() else {
+        eprintln!("error: MPI could not be initialized");
+        return ExitCode::FAILURE;
+    };
+    let world = universe.world();
+    let rank = world.rank();
+    let result = match Petsc::initialize(&universe, &petsc_args) {
+        Ok(petsc) => {
+            let r = dispatch(&petsc, &world, &cli);
+            drop(petsc);
+            r
+        }
+        Err(e) => Err(anyhow::Error::new(e).context("PETSc initialization failed")),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // Every rank reaches here with an agreed error; rank 0 reports it, other ranks report only
+            // what they saw themselves.
+            let remote = format!("{e:#}").contains("another rank stopped the run");
+            if rank == 0 || !remote {
+                eprintln!("error{}: {e:#}", if rank == 0 { String::new() } else { format!(" (rank {rank})") });
+            }
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(petsc: &Petsc, world: &mpi::topology::SimpleCommunicator, cli: &Cli) -> anyhow::Result<()> {
+    let root = world.rank() == 0;
+    match &cli.command {
+        Command::Run {
+            case,
+            out,
+            set,
+            max_steps,
+        } => {
+            let c = Case::load(case, set)?;
+            let out_dir = out.clone().unwrap_or_else(|| c.output.directory.clone());
+            if root && !cli.quiet {
+                eprintln!(
+                    "mps-petsc {}: {} on {} rank(s), {}",
+                    env!("CARGO_PKG_VERSION"),
+                    case.display(),
+                    world.size(),
+                    petsc.version()
+                );
+            }
+            let opts = sim::RunOptions {
+                out_dir,
+                quiet: cli.quiet,
+                max_steps: *max_steps,
+            };
+            let s = sim::run(petsc, world, &c, &opts)?;
+            if root && !cli.quiet {
+                println!(
+                    "done: {} steps to t = {:.4} s in {:.1} s wall; {} fluid particles; {} snapshots; output in {}",
+                    s.steps,
+                    s.end_time,
+                    s.wall_s,
+                    s.n_fluid,
+                    s.snapshots,
+                    s.out_dir.display()
+                );
+                println!(
+                    "per step: {:.3} ms total; neighbours {:.3} ms, PPE assembly {:.3} ms, AMG setup {:.3} ms, solve {:.3} ms ({:.1} its), halo {:.3} ms",
+                    1e3 * s.mean_step_s,
+                    1e3 * s.mean_neighbors_s,
+                    1e3 * s.mean_assembly_s,
+                    1e3 * s.mean_setup_s,
+                    1e3 * s.mean_solve_s,
+                    s.mean_iterations,
+                    1e3 * s.mean_halo_s
+                );
+            }
+            Ok(())
+        }
+        Command::Check { case, set } => {
+            let c = Case::load(case, set)?;
+            if root {
+                print_summary(&c)?;
+            }
+            Ok(())
+        }
+        Command::Selftest { n } => {
+            for (dim, n) in [(2, *n), (3, (*n / 3).max(8))] {
+                let r = selftest::poisson(petsc, world, dim, n, 1e-10)
+                    .with_context(|| format!("{dim}D Poisson self-test"))?;
+                if root {
+                    println!(
+                        "poisson {}D n={} unknowns={} ranks={} iterations={} reason={} max_error={:.3e} bound={:.3e} {}",
+                        r.dim,
+                        r.n,
+                        r.unknowns,
+                        world.size(),
+                        r.iterations,
+                        r.reason,
+                        r.max_error,
+                        r.bound,
+                        if r.max_error < r.bound && r.reason > 0 { "PASS" } else { "FAIL" }
+                    );
+                }
+                if !(r.max_error < r.bound && r.reason > 0) {
+                    anyhow::bail!(
+                        "{dim}D Poisson self-test failed: error {:.3e} against bound {:.3e}, reason {}",
+                        r.max_error,
+                        r.bound,
+                        r.reason
+                    );
+                }
+            }
+            Ok(())
+        }
+        Command::Analyze { .. } => unreachable!("handled before MPI"),
+    }
+}
+
+fn print_summary(c: &Case) -> anyhow::Result<()> {
+    let n = &c.numerics;
+    println!("case: {}{}", c.file, if c.title.is_empty() { String::new() } else { format!(" ({})", c.title) });
+    println!(
+        "  tank: {} m long x {} m high x {} m broad, roll axis {} m above the bottom at mid-length{}",
+        c.tank.length,
+        c.tank.height,
+        c.tank.breadth,
+        c.tank.axis_height,
+        if c.tank.lid { ", closed" } else { ", open top" }
+    );
+    println!("  dimension: {}D", n.dimension);
+    let motion = Motion::from_case(c)?;
+    let phi0 = motion.sample_at(0.0).phi;
+    if c.has_fluid() {
+        let pose = Pose::new(phi0, 0.0, Vec3::new(0.5 * c.tank.length, c.tank.axis_height, 0.0));
+        let (p, layers) = build_lattice(c, &pose);
+        let k = p.counts_owned();
+        println!(
+            "  particles: {} fluid, {} wall ({} layers), {} dummy ({} layers), {} total",
+            k.fluid,
+            k.wall,
+            layers.wall,
+            k.dummy,
+            layers.dummy,
+            p.len()
+        );
+        let [x0, x1] = c.fluid_region_x();
+        println!(
+            "  fluid: density {} kg/m3, nu {} m2/s, fill {} m over x in [{}, {}] m, g = {} m/s2",
+            c.fluid.density, c.fluid.kinematic_viscosity, c.fluid.fill_height, x0, x1, c.fluid.gravity
+        );
+    } else {
+        println!("  particles: none (empty tank: the roll equation alone, no PPE)");
+    }
+    println!(
+        "  l0 = {} m; radii {} l0 (number density, gradient) and {} l0 (Laplacian); gamma {}; surface alpha {} |F0|, beta {} n0",
+        n.l0, n.re_number_density, n.re_laplacian, n.gamma, n.surface_alpha, n.surface_beta
+    );
+    match n.dt_policy {
+        mps_petsc::case::DtPolicy::Fixed => println!("  dt: fixed {} s", n.dt),
+        mps_petsc::case::DtPolicy::Cfl => println!(
+            "  dt: CFL {} within [{}, {}] s",
+            n.cfl,
+            n.dt_min,
+            c.dt_max()
+        ),
+    }
+    println!("  end time: {} s ({} fixed steps)", n.end_time, (n.end_time / n.dt).ceil());
+    let mode = match c.motion.mode {
+        MotionMode::Fixed => format!("fixed at {} deg heel", c.motion.heel_deg),
+        MotionMode::Prescribed => "prescribed roll".to_string(),
+        MotionMode::Coupled => {
+            let r = c.roll.as_ref().map(|r| format!("{:?}", r.slider)).unwrap_or_default();
+            format!("coupled roll equation, slider {r}")
+        }
+    };
+    println!("  motion: {mode}");
+    println!(
+        "  output: {} ; series every {} step(s){}; snapshots {}",
+        c.output.directory.display(),
+        c.output.series_every,
+        if c.output.surge_front { " with front_x" } else { "" },
+        if c.output.snapshot_interval > 0.0 {
+            format!("every {} s, fields {}", c.output.snapshot_interval, c.output.fields.join(", "))
+        } else {
+            "off".into()
+        }
+    );
+    println!(
+        "  solver: {} + {}, rtol {}, max {} iterations, initial guess {:?}",
+        c.solver.ksp_type, c.solver.pc_type, c.solver.rtol, c.solver.max_iterations, c.solver.initial_guess
+    );
+    Ok(())
+}

@@ -1,0 +1,201 @@
+//! Krylov solver set up in code (CG + hypre BoomerAMG by default), then `KSPSetFromOptions` so the
+//! command line wins.
+
+use super::error::{check, PetscError, PetscResult};
+use super::mat::Matrix;
+use super::vector::Vector;
+use super::{sys, Petsc, PetscInt};
+use mpi::traits::AsRaw;
+use std::ffi::{CStr, CString};
+use std::marker::PhantomData;
+
+/// The solver's defaults before command-line options are applied.
+#[derive(Debug, Clone)]
+pub struct KspSettings {
+    /// KSP type name, e.g. "cg".
+    pub ksp_type: String,
+    /// PC type name, e.g. "hypre", "gamg", "jacobi", "none".
+    pub pc_type: String,
+    /// hypre sub-type when pc_type = "hypre".
+    pub hypre_type: String,
+    pub rtol: f64,
+    pub atol: f64,
+    pub max_iterations: usize,
+    /// Start from the vector passed in as the solution (the previous step's pressure).
+    pub nonzero_initial_guess: bool,
+    /// Options prefix, so several solvers can be tuned separately.
+    pub prefix: Option<String>,
+}
+
+impl Default for KspSettings {
+    fn default() -> Self {
+        KspSettings {
+            ksp_type: "cg".into(),
+            pc_type: "hypre".into(),
+            hypre_type: "boomeramg".into(),
+            rtol: 1e-8,
+            atol: 1e-50,
+            max_iterations: 1000,
+            nonzero_initial_guess: true,
+            prefix: None,
+        }
+    }
+}
+
+/// Outcome of one solve.
+#[derive(Debug, Clone, Copy)]
+pub struct SolveStats {
+    /// PETSc's KSPConvergedReason (positive: converged).
+    pub reason: i32,
+    pub iterations: usize,
+    /// Final residual norm as PETSc reports it (preconditioned for CG's default norm).
+    pub residual: f64,
+}
+
+pub struct Ksp<'p> {
+    raw: sys::KSP,
+    _petsc: PhantomData<&'p Petsc<'p>>,
+}
+
+fn cstr(s: &str) -> PetscResult<CString> {
+    CString::new(s).map_err(|_| PetscError::Usage {
+        message: format!("{s:?} contains a NUL byte"),
+    })
+}
+
+impl<'p> Ksp<'p> {
+    pub fn new<C: AsRaw<Raw = sys::MPI_Comm>>(
+        _petsc: &'p Petsc<'p>,
+        comm: &C,
+        settings: &KspSettings,
+    ) -> PetscResult<Self> {
+        let mut raw: sys::KSP = std::ptr::null_mut();
+        unsafe { check(sys::KSPCreate(comm.as_raw(), &mut raw))? };
+        let ksp = Ksp {
+            raw,
+            _petsc: PhantomData,
+        };
+        let ksp_type = cstr(&settings.ksp_type)?;
+        let pc_type = cstr(&settings.pc_type)?;
+        unsafe {
+            if let Some(prefix) = &settings.prefix {
+                let p = cstr(prefix)?;
+                check(sys::KSPSetOptionsPrefix(ksp.raw, p.as_ptr()))?;
+            }
+            check(sys::KSPSetType(ksp.raw, ksp_type.as_ptr()))?;
+            let mut pc: sys::PC = std::ptr::null_mut();
+            check(sys::KSPGetPC(ksp.raw, &mut pc))?;
+            check(sys::PCSetType(pc, pc_type.as_ptr()))?;
+            if settings.pc_type == "hypre" {
+                let h = cstr(&settings.hypre_type)?;
+                check(sys::PCHYPRESetType(pc, h.as_ptr()))?;
+            }
+            check(sys::KSPSetTolerances(
+                ksp.raw,
+                settings.rtol,
+                settings.atol,
+                sys::PETSC_DEFAULT as f64,
+                settings.max_iterations as PetscInt,
+            ))?;
+            check(sys::KSPSetInitialGuessNonzero(
+                ksp.raw,
+                if settings.nonzero_initial_guess {
+                    sys::PetscBool::PETSC_TRUE
+                } else {
+                    sys::PetscBool::PETSC_FALSE
+                },
+            ))?;
+            check(sys::KSPSetFromOptions(ksp.raw))?;
+        }
+        Ok(ksp)
+    }
+
+    /// Sets the operator (also used to build the preconditioner).
+    pub fn set_operator(&mut self, a: &Matrix<'p>) -> PetscResult<()> {
+        unsafe { check(sys::KSPSetOperators(self.raw, a.raw, a.raw)) }
+    }
+
+    /// Keep the current preconditioner when the operator changes (AMG hierarchy reuse).
+    pub fn set_reuse_preconditioner(&mut self, reuse: bool) -> PetscResult<()> {
+        let flag = if reuse {
+            sys::PetscBool::PETSC_TRUE
+        } else {
+            sys::PetscBool::PETSC_FALSE
+        };
+        unsafe { check(sys::KSPSetReusePreconditioner(self.raw, flag)) }
+    }
+
+    /// Builds the preconditioner now, so its cost can be timed apart from the solve.
+    pub fn set_up(&mut self) -> PetscResult<()> {
+        unsafe { check(sys::KSPSetUp(self.raw)) }
+    }
+
+    /// Solves A x = b, starting from x when the initial guess is nonzero. A diverged solve is an
+    /// error carrying the reason; the statistics are returned either way through the error.
+    pub fn solve(&mut self, b: &Vector<'p>, x: &mut Vector<'p>) -> PetscResult<SolveStats> {
+        unsafe { check(sys::KSPSolve(self.raw, b.raw, x.raw))? };
+        self.stats()
+    }
+
+    /// Reason, iterations and residual of the last solve.
+    pub fn stats(&self) -> PetscResult<SolveStats> {
+        let mut reason = sys::KSPConvergedReason(0);
+        let mut its: PetscInt = 0;
+        let mut res = 0.0;
+        unsafe {
+            check(sys::KSPGetConvergedReason(self.raw, &mut reason))?;
+            check(sys::KSPGetIterationNumber(self.raw, &mut its))?;
+            check(sys::KSPGetResidualNorm(self.raw, &mut res))?;
+        }
+        Ok(SolveStats {
+            reason: reason.0,
+            iterations: its.max(0) as usize,
+            residual: res,
+        })
+    }
+
+    /// PETSc's name for a converged reason ("CONVERGED_RTOL", "DIVERGED_ITS", ...).
+    pub fn reason_name(reason: i32) -> String {
+        // KSPConvergedReasons is indexed from -(number of negative reasons); PETSc documents the offset
+        // as 11 in 3.18 ("KSPConvergedReasons = KSPConvergedReasons_Shifted + 11").
+        let idx = reason + 11;
+        if !(0..=20).contains(&idx) {
+            return format!("reason {reason}");
+        }
+        unsafe {
+            let table = sys::KSPConvergedReasons;
+            if table.is_null() {
+                return format!("reason {reason}");
+            }
+            let p = *table.offset(reason as isize);
+            if p.is_null() {
+                format!("reason {reason}")
+            } else {
+                CStr::from_ptr(p).to_string_lossy().into_owned()
+            }
+        }
+    }
+
+    /// KSP and PC type names actually in use (after command-line options).
+    pub fn types(&self) -> PetscResult<(String, String)> {
+        let mut kt: *const std::os::raw::c_char = std::ptr::null();
+        let mut pt: *const std::os::raw::c_char = std::ptr::null();
+        let mut pc: sys::PC = std::ptr::null_mut();
+        unsafe {
+            check(sys::KSPGetType(self.raw, &mut kt))?;
+            check(sys::KSPGetPC(self.raw, &mut pc))?;
+            check(sys::PCGetType(pc, &mut pt))?;
+            let k = if kt.is_null() { String::new() } else { CStr::from_ptr(kt).to_string_lossy().into_owned() };
+            let p = if pt.is_null() { String::new() } else { CStr::from_ptr(pt).to_string_lossy().into_owned() };
+            Ok((k, p))
+        }
+    }
+}
+
+impl Drop for Ksp<'_> {
+    fn drop(&mut self) {
+        unsafe {
+            sys::KSPDestroy(&mut self.raw);
+        }
+    }
+}

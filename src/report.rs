@@ -1,0 +1,100 @@
+//! `mps-petsc analyze`: peaks, steady amplitude, phase lags and errors against a measured record,
+//! and the roll plot (the paper's Fig. 2).
+
+use crate::analysis::{
+    dominant_omega, fit_fundamental, peak_error, phase_lag_deg, plot_roll, positive_peaks, rms_error,
+    steady_amplitude, wrap_deg_0_360, Curve, Series,
+};
+use crate::cli::Command;
+use anyhow::{bail, Context};
+
+/// Figures printed by `analyze`, also used by the validation scripts.
+#[derive(Debug, Clone, Default)]
+pub struct RollAnalysis {
+    pub peaks: Vec<(f64, f64)>,
+    pub steady_amplitude_deg: f64,
+    pub omega: f64,
+    pub lag_roll_behind_slider_deg: f64,
+    pub lag_roll_behind_excitation_deg: f64,
+    pub fluid_vs_excitation_deg: f64,
+    pub rms_deg: Option<f64>,
+    pub peak: Option<(f64, f64, f64)>,
+}
+
+pub fn analyze(cmd: &Command) -> anyhow::Result<()> {
+    let Command::Analyze {
+        outdir,
+        experiment,
+        experiment_column,
+        compare,
+        periods,
+    } = cmd
+    else {
+        bail!("not an analyze command");
+    };
+    let series_path = outdir.join("series.csv");
+    let s = Series::read_csv(&series_path)?;
+    let t = s.column("t")?.to_vec();
+    let phi_deg: Vec<f64> = s.column("phi")?.iter().map(|v| v.to_degrees()).collect();
+    let xi = s.column("xi")?.to_vec();
+    let q_exc = s.column("q_excitation")?.to_vec();
+    let q_fluid = s.column("q_fluid")?.to_vec();
+    if t.len() < 10 {
+        bail!("{}: only {} rows, too short to analyse", series_path.display(), t.len());
+    }
+    let t_end = *t.last().unwrap_or(&0.0);
+    let omega = dominant_omega(&t, &xi, 0.0, t_end)
+        .or_else(|| dominant_omega(&t, &phi_deg, 0.0, t_end))
+        .unwrap_or(3.26);
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let t_from = (t_end - *periods as f64 * period).max(0.0);
+    let peaks = positive_peaks(&t, &phi_deg, 0.5 * period);
+    let amp = steady_amplitude(&peaks, t_from).unwrap_or(f64::NAN);
+    println!("series: {} ({} rows, t = 0..{:.3} s)", series_path.display(), t.len(), t_end);
+    println!("fundamental: omega = {omega:.4} rad/s (period {period:.4} s); window {t_from:.2}..{t_end:.2} s");
+    let list: Vec<String> = peaks.iter().map(|(_, y)| format!("{y:.2}")).collect();
+    println!("positive roll peaks (deg): {}", list.join(", "));
+    println!("steady amplitude (mean peak in window): {amp:.3} deg");
+    let lag_slider = phase_lag_deg(&t, &xi, &phi_deg, omega, t_from, t_end);
+    let lag_exc = phase_lag_deg(&t, &q_exc, &phi_deg, omega, t_from, t_end);
+    let hf = fit_fundamental(&t, &q_fluid, omega, t_from, t_end);
+    let he = fit_fundamental(&t, &q_exc, omega, t_from, t_end);
+    let fluid_vs_exc = wrap_deg_0_360((hf.phase_rad - he.phase_rad).to_degrees());
+    println!("phase lag of roll behind slider: {lag_slider:.1} deg");
+    println!("phase lag of roll behind excitation moment: {lag_exc:.1} deg");
+    println!(
+        "fluid moment relative to excitation moment: {fluid_vs_exc:.1} deg (amplitudes {:.3} and {:.3} N m)",
+        hf.amplitude, he.amplitude
+    );
+    let mut curves = vec![Curve::line("mps-petsc", t.clone(), phi_deg.clone())];
+    if let Some(exp) = experiment {
+        let e = Series::read_csv(exp)?;
+        let te = e.column("t_s")?.to_vec();
+        let ye = e.column(experiment_column)?.to_vec();
+        let rms = rms_error(&t, &phi_deg, &te, &ye, 0.0, t_end);
+        let (rp, ep, rel) = peak_error(&t, &phi_deg, &te, &ye, t_from, t_end);
+        println!("against {} [{}]: RMS {rms:.3} deg over 0..{t_end:.2} s", exp.display(), experiment_column);
+        println!(
+            "peak roll in window: run {rp:.3} deg, experiment {ep:.3} deg, error {:+.1}%",
+            100.0 * rel
+        );
+        curves.push(Curve::line(format!("experiment ({experiment_column})"), te, ye));
+    }
+    if let Some(other) = compare {
+        let o = Series::read_csv(&other.join("series.csv"))
+            .with_context(|| format!("--compare {}", other.display()))?;
+        let to = o.column("t")?.to_vec();
+        let po: Vec<f64> = o.column("phi")?.iter().map(|v| v.to_degrees()).collect();
+        let (rp, op, _) = peak_error(&t, &phi_deg, &to, &po, t_from, t_end);
+        println!(
+            "against {}: peak {rp:.3} deg vs {op:.3} deg, reduction {:.1}%",
+            other.display(),
+            100.0 * (1.0 - rp / op)
+        );
+        curves.push(Curve::line(format!("compare: {}", other.display()), to, po));
+    }
+    let stem = outdir.join("roll");
+    plot_roll(&stem, &curves, "Roll angle")?;
+    println!("plot: {}.png, {}.svg", stem.display(), stem.display());
+    Ok(())
+}

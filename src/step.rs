@@ -1,0 +1,605 @@
+//! The semi-implicit MPS step of METHOD.md section 3:
+//! u* = u^n + dt (nu lap u^n + g); r* = r^n + dt u*; number density, free surface and PPE at r*;
+//! u^(n+1) = u* - dt/rho <grad P^(n+1)>; r^(n+1) = r* + dt (u^(n+1) - u*).
+//!
+//! Walls and dummies move rigidly with the tank pose handed in by the caller; the fluid sees their
+//! velocities in the viscous and divergence terms.
+
+use crate::case::Case;
+use crate::domain::{Domain, DomainError};
+use crate::geometry::{Pose, TankBox, Vec3};
+use crate::neighbors::{Grid, NeighborList};
+use crate::operators::{kernel, LatticeConstants};
+use crate::particles::{BoundaryLayers, Kind, Particles};
+use crate::ppe::{PpeError, PpeSolver, PpeStats, PpeSystem};
+use crate::petsc::PetscInt;
+use std::time::Instant;
+
+/// Physical and numerical constants of the fluid step.
+#[derive(Debug, Clone)]
+pub struct FluidParams {
+    pub dim: usize,
+    /// m.
+    pub l0: f64,
+    /// kg/m^3.
+    pub density: f64,
+    /// m^2/s.
+    pub viscosity: f64,
+    /// m/s^2, along -y of the world frame.
+    pub gravity: f64,
+    pub gamma: f64,
+    pub alpha: f64,
+    pub beta: f64,
+    /// Artificial sound speed of the PPE compressibility term, m/s.
+    pub sound_speed: f64,
+    /// Verlet skin of the neighbour lists, m.
+    pub skin: f64,
+    /// Particle volume, m^3: l0^3 in 3D, l0^2 times the tank breadth in 2D.
+    pub volume: f64,
+}
+
+impl FluidParams {
+    pub fn from_case(case: &Case) -> FluidParams {
+        let n = &case.numerics;
+        let l0 = n.l0;
+        let volume = if n.dimension == 3 {
+            l0 * l0 * l0
+        } else {
+            l0 * l0 * case.tank.breadth
+        };
+        FluidParams {
+            dim: n.dimension,
+            l0,
+            density: case.fluid.density,
+            viscosity: case.fluid.kinematic_viscosity,
+            gravity: case.fluid.gravity,
+            gamma: n.gamma,
+            alpha: n.surface_alpha,
+            beta: n.surface_beta,
+            sound_speed: n.sound_speed,
+            skin: 0.2 * l0,
+            volume,
+        }
+    }
+
+    pub fn mass(&self) -> f64 {
+        self.density * self.volume
+    }
+}
+
+/// What went wrong in a step, with where and which particles.
+#[derive(Debug, thiserror::Error)]
+pub enum StepError {
+    #[error("NaN or infinite value in {field} of particle id {id} at step {step}, t = {time:.6} s")]
+    NotFinite {
+        field: &'static str,
+        id: u64,
+        step: u64,
+        time: f64,
+    },
+    #[error("fluid particle id {id} escaped the tank at body position ({x:.4}, {y:.4}, {z:.4}) m, step {step}, t = {time:.6} s")]
+    Escaped {
+        id: u64,
+        x: f64,
+        y: f64,
+        z: f64,
+        step: u64,
+        time: f64,
+    },
+    #[error("instability: particle id {id} moves {courant:.2} spacings in one step (speed {speed:.3} m/s, dt {dt:.3e} s) at step {step}, t = {time:.6} s")]
+    Courant {
+        id: u64,
+        courant: f64,
+        speed: f64,
+        dt: f64,
+        step: u64,
+        time: f64,
+    },
+    #[error("another rank stopped the run: {0}")]
+    Remote(String),
+    #[error("PPE: {0}")]
+    Ppe(#[from] PpeError),
+    #[error("domain: {0}")]
+    Domain(#[from] DomainError),
+}
+
+/// Per-step diagnostics (global values, identical on every rank).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepReport {
+    pub ppe: PpeStats,
+    pub unknowns: u64,
+    pub fluid: u64,
+    pub wall: u64,
+    pub surface: u64,
+    /// Moment of the fluid's pressure forces on the walls about the roll axis, N m (z component).
+    pub q_fluid: f64,
+    pub max_speed: f64,
+    pub kinetic_energy: f64,
+    pub potential_energy: f64,
+    /// Seconds in halo exchange, neighbour search, and the explicit operators (this rank).
+    pub halo_s: f64,
+    pub neighbors_s: f64,
+    pub operators_s: f64,
+    /// Local PPE unknowns max/mean over ranks.
+    pub imbalance: f64,
+    pub rebuilt_lists: bool,
+}
+
+pub struct Fluid<'p> {
+    pub params: FluidParams,
+    /// Constants of the number-density / gradient / divergence radius.
+    pub nd: LatticeConstants,
+    /// Constants of the Laplacian radius (PPE and viscosity).
+    pub lap: LatticeConstants,
+    pub layers: BoundaryLayers,
+    pub tank: TankBox,
+    pub p: Particles,
+    /// Number density at r*, per local particle.
+    pub number_density: Vec<f64>,
+    /// Free-surface flag (Dirichlet P = 0), per local particle.
+    pub surface: Vec<bool>,
+    in_scene: Vec<bool>,
+    active_wall: Vec<bool>,
+    ppe_index: Vec<i32>,
+    ustar: Vec<Vec3>,
+    nbrs: NeighborList,
+    sys: PpeSystem,
+    solution: Vec<f64>,
+    ppe: PpeSolver<'p>,
+    halo_width: f64,
+}
+
+impl<'p> Fluid<'p> {
+    pub fn new(
+        params: FluidParams,
+        case: &Case,
+        particles: Particles,
+        layers: BoundaryLayers,
+        ppe: PpeSolver<'p>,
+    ) -> Fluid<'p> {
+        let n = &case.numerics;
+        let nd = LatticeConstants::new(params.dim, params.l0, n.re_number_density);
+        let lap = LatticeConstants::new(params.dim, params.l0, n.re_laplacian);
+        let re_max = nd.re.max(lap.re);
+        let halo_width = re_max + 2.0 * params.skin;
+        Fluid {
+            tank: TankBox {
+                length: case.tank.length,
+                height: case.tank.height,
+                breadth: case.tank.breadth,
+                dim: params.dim,
+                lid: case.tank.lid,
+            },
+            params,
+            nd,
+            lap,
+            layers,
+            p: particles,
+            number_density: Vec::new(),
+            surface: Vec::new(),
+            in_scene: Vec::new(),
+            active_wall: Vec::new(),
+            ppe_index: Vec::new(),
+            ustar: Vec::new(),
+            nbrs: NeighborList::default(),
+            sys: PpeSystem::default(),
+            solution: Vec::new(),
+            ppe,
+            halo_width,
+        }
+    }
+
+    /// Sets the hydrostatic pressure rho g (level - y) as the first initial guess.
+    pub fn set_hydrostatic_pressure(&mut self, level_world_y: f64) {
+        let rg = self.params.density * self.params.gravity;
+        for i in 0..self.p.len() {
+            if self.p.kind[i] != Kind::Dummy {
+                self.p.pressure[i] = (rg * (level_world_y - self.p.pos[i].y)).max(0.0);
+            }
+        }
+    }
+
+    pub fn ppe_types(&self) -> Result<(String, String), PpeError> {
+        self.ppe.types()
+    }
+
+    /// Boundary particles within two cells of a cell holding fluid: the rest of the tank (the 3D front and
+    /// back walls above the water, say) is left out of the neighbour search and the PPE.
+    fn mark_scene(&mut self, cell: f64) {
+        let p = &self.p;
+        let dim = self.params.dim;
+        let grid = Grid::covering(&p.pos, |_| true, cell, dim);
+        let mut fluid_cell = vec![false; grid.n_cells()];
+        for i in 0..p.len() {
+            if p.kind[i] == Kind::Fluid {
+                fluid_cell[grid.index(grid.coords(&p.pos[i]))] = true;
+            }
+        }
+        // Dilate by two cells in every direction.
+        let reach = 2isize;
+        let mut near = fluid_cell.clone();
+        for axis in 0..dim {
+            let src = near.clone();
+            let d = grid.dims;
+            for z in 0..d[2] {
+                for y in 0..d[1] {
+                    for x in 0..d[0] {
+                        let c = [x, y, z];
+                        if !src[grid.index(c)] {
+                            continue;
+                        }
+                        for off in -reach..=reach {
+                            let v = c[axis] as isize + off;
+                            if v >= 0 && (v as usize) < d[axis] {
+                                let mut cc = c;
+                                cc[axis] = v as usize;
+                                near[grid.index(cc)] = true;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        self.in_scene.clear();
+        self.in_scene.extend(
+            (0..p.len()).map(|i| p.kind[i] == Kind::Fluid || near[grid.index(grid.coords(&p.pos[i]))]),
+        );
+    }
+
+    fn build_lists(&mut self) -> f64 {
+        let t = Instant::now();
+        let re_max = self.nd.re.max(self.lap.re);
+        let cell = re_max + self.params.skin;
+        self.mark_scene(cell);
+        let (scene, kind, n_owned) = (&self.in_scene, &self.p.kind, self.p.n_owned);
+        self.nbrs.build(
+            &self.p.pos,
+            |i| scene[i],
+            |i| i < n_owned && scene[i] && kind[i] != Kind::Dummy,
+            cell,
+            self.params.dim,
+        );
+        t.elapsed().as_secs_f64()
+    }
+
+    /// Advances the fluid by dt with the tank moving from its current pose to `pose_new`.
+    pub fn step(
+        &mut self,
+        domain: &mut Domain,
+        dt: f64,
+        pose_new: &Pose,
+        step: u64,
+        time: f64,
+    ) -> Result<StepReport, StepError> {
+        let mut report = StepReport::default();
+        let prm = self.params.clone();
+        let dim = prm.dim;
+        let d = dim as f64;
+        let gvec = Vec3::new(0.0, -prm.gravity, 0.0);
+
+        // Ownership and ghosts at r^n.
+        let t = Instant::now();
+        domain.migrate(&mut self.p)?;
+        domain.build_ghosts(&mut self.p, self.halo_width)?;
+        report.halo_s += t.elapsed().as_secs_f64();
+        let n_local = self.p.len();
+        let n_owned = self.p.n_owned;
+
+        report.neighbors_s += self.build_lists();
+
+        // Predictor: viscosity and gravity at r^n.
+        let t_ops = Instant::now();
+        self.ustar.clear();
+        self.ustar.extend_from_slice(&self.p.vel);
+        let lapf = self.lap.laplacian_factor(dim);
+        for i in 0..n_owned {
+            if self.p.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let mut acc = gvec;
+            if prm.viscosity > 0.0 {
+                let (pi, ui) = (self.p.pos[i], self.p.vel[i]);
+                let mut lu = Vec3::zeros();
+                for &j in self.nbrs.of(i) {
+                    let j = j as usize;
+                    let r = (self.p.pos[j] - pi).norm();
+                    let w = kernel(r, self.lap.re);
+                    if w > 0.0 {
+                        lu += (self.p.vel[j] - ui) * w;
+                    }
+                }
+                acc += lu * (prm.viscosity * lapf);
+            }
+            self.ustar[i] += acc * dt;
+        }
+
+        // Walls to the new pose; fluid to r*.
+        let mut max_disp2: f64 = 0.0;
+        for i in 0..n_local {
+            if self.p.kind[i].is_boundary() {
+                let w = pose_new.to_world(&self.p.body[i]);
+                max_disp2 = max_disp2.max((w - self.p.pos[i]).norm_squared());
+                self.p.pos[i] = w;
+                self.p.vel[i] = pose_new.rigid_velocity(&w);
+            } else if i < n_owned {
+                let dx = self.ustar[i] * dt;
+                max_disp2 = max_disp2.max(dx.norm_squared());
+                self.p.pos[i] += dx;
+                self.p.vel[i] = self.ustar[i];
+            }
+        }
+        report.operators_s += t_ops.elapsed().as_secs_f64();
+        let t = Instant::now();
+        domain.update_ghosts_vec3(&mut self.p.pos, n_owned)?;
+        domain.update_ghosts_vec3(&mut self.p.vel, n_owned)?;
+        let max_disp = domain.max_f64(max_disp2.sqrt());
+        report.halo_s += t.elapsed().as_secs_f64();
+        if max_disp > 0.5 * prm.skin {
+            report.neighbors_s += self.build_lists();
+            report.rebuilt_lists = true;
+        }
+
+        // Number density, free surface, active walls at r*.
+        let t_ops = Instant::now();
+        self.number_density.clear();
+        self.number_density.resize(n_local, 0.0);
+        self.surface.clear();
+        self.surface.resize(n_local, false);
+        self.active_wall.clear();
+        self.active_wall.resize(n_local, false);
+        let alpha = prm.alpha * self.nd.f0;
+        for i in 0..n_owned {
+            if !self.in_scene[i] || self.p.kind[i] == Kind::Dummy {
+                continue;
+            }
+            let pi = self.p.pos[i];
+            let (mut n, mut f) = (0.0, Vec3::zeros());
+            let mut fluid_near = false;
+            for &j in self.nbrs.of(i) {
+                let j = j as usize;
+                let rij = self.p.pos[j] - pi;
+                let r = rij.norm();
+                let w = kernel(r, self.nd.re);
+                if w > 0.0 {
+                    n += w;
+                    f -= rij * (w / r);
+                }
+                if self.p.kind[j] == Kind::Fluid && r < self.lap.re {
+                    fluid_near = true;
+                }
+            }
+            self.number_density[i] = n;
+            let fmag = (f * (d / self.nd.n0)).norm();
+            self.surface[i] = n < prm.beta * self.nd.n0 || fmag > alpha;
+            self.active_wall[i] = self.p.kind[i] == Kind::Wall && fluid_near;
+        }
+
+        // PPE numbering: owned, non-surface fluid and active walls, offset by rank.
+        self.ppe_index.clear();
+        self.ppe_index.resize(n_local, -1);
+        let mut n_unknown = 0u64;
+        for i in 0..n_owned {
+            let k = self.p.kind[i];
+            if !self.surface[i] && (k == Kind::Fluid || self.active_wall[i]) {
+                n_unknown += 1;
+            }
+        }
+        report.operators_s += t_ops.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let offset = domain.exclusive_scan_u64(n_unknown);
+        report.unknowns = domain.sum_u64(n_unknown);
+        report.imbalance = domain.imbalance(n_unknown as f64);
+        {
+            let mut next = offset as i32;
+            for i in 0..n_owned {
+                let k = self.p.kind[i];
+                if !self.surface[i] && (k == Kind::Fluid || self.active_wall[i]) {
+                    self.ppe_index[i] = next;
+                    next += 1;
+                }
+            }
+        }
+        // Ghost surface flags travel with the index: -1 and surface means Dirichlet, -2 Neumann.
+        for i in 0..n_owned {
+            if self.ppe_index[i] < 0 && !(self.surface[i] && self.p.kind[i] != Kind::Dummy) {
+                self.ppe_index[i] = -2;
+            }
+        }
+        domain.update_ghosts_i32(&mut self.ppe_index, n_owned)?;
+        for i in n_owned..n_local {
+            if !self.in_scene[i] || self.p.kind[i] == Kind::Dummy {
+                self.ppe_index[i] = -2;
+            }
+        }
+        report.halo_s += t.elapsed().as_secs_f64();
+
+        // Assembly of -lap P + P/(c dt)^2 = -b + P^n/(c dt)^2 (see README "PPE").
+        let t_ops = Instant::now();
+        let rho = prm.density;
+        let kc = 1.0 / (prm.sound_speed * dt).powi(2);
+        self.sys.clear();
+        self.sys.first_row = offset as usize;
+        self.sys.global_rows = report.unknowns as usize;
+        let mut row: Vec<(PetscInt, f64)> = Vec::with_capacity(256);
+        for i in 0..n_owned {
+            if self.ppe_index[i] < 0 {
+                continue;
+            }
+            let (pi, ui) = (self.p.pos[i], self.p.vel[i]);
+            let mut div = 0.0;
+            let mut diag = kc;
+            row.clear();
+            row.push((self.ppe_index[i], 0.0));
+            for &j in self.nbrs.of(i) {
+                let j = j as usize;
+                let rij = self.p.pos[j] - pi;
+                let r2 = rij.norm_squared();
+                let r = r2.sqrt();
+                let wn = kernel(r, self.nd.re);
+                if wn > 0.0 {
+                    div += (self.p.vel[j] - ui).dot(&rij) / r2 * wn;
+                }
+                let idx = self.ppe_index[j];
+                if idx == -2 {
+                    continue;
+                }
+                let wl = kernel(r, self.lap.re);
+                if wl > 0.0 {
+                    let a = lapf * wl;
+                    diag += a;
+                    if idx >= 0 {
+                        row.push((idx, -a));
+                    }
+                }
+            }
+            row[0].1 = diag;
+            div *= d / self.nd.n0;
+            let compress = (self.number_density[i] - self.nd.n0) / self.nd.n0;
+            let b = (1.0 - prm.gamma) * rho / dt * div - prm.gamma * rho / (dt * dt) * compress;
+            let prev = self.p.pressure[i];
+            self.sys.push_row(row.iter().copied(), -b + kc * prev, prev);
+        }
+        report.operators_s += t_ops.elapsed().as_secs_f64();
+
+        self.solution.clear();
+        self.solution.resize(self.sys.rows(), 0.0);
+        let stats = self.ppe.solve(domain.comm(), &self.sys, &mut self.solution);
+        report.ppe = match stats {
+            Ok(s) => s,
+            Err(e) => return Err(e.into()),
+        };
+
+        // Pressure: negative values are clamped to zero (README "negative pressure").
+        let mut k = 0;
+        for i in 0..n_owned {
+            if self.ppe_index[i] >= 0 {
+                self.p.pressure[i] = self.solution[k].max(0.0);
+                k += 1;
+            } else {
+                self.p.pressure[i] = 0.0;
+            }
+        }
+        let t = Instant::now();
+        domain.update_ghosts_f64(&mut self.p.pressure, n_owned)?;
+        for i in n_owned..n_local {
+            if self.p.kind[i] == Kind::Dummy || self.ppe_index[i] < 0 {
+                self.p.pressure[i] = 0.0;
+            }
+        }
+        report.halo_s += t.elapsed().as_secs_f64();
+
+        // Corrector and the fluid moment on the walls.
+        let t_ops = Instant::now();
+        let gfac = d / self.nd.n0;
+        let c = pose_new.center;
+        let mut q = 0.0;
+        let (mut ke, mut pe, mut vmax): (f64, f64, f64) = (0.0, 0.0, 0.0);
+        let mass = prm.mass();
+        let mut counts = (0u64, 0u64, 0u64);
+        let mut fault: Option<StepError> = None;
+        for i in 0..n_owned {
+            match self.p.kind[i] {
+                Kind::Fluid => counts.0 += 1,
+                Kind::Wall => counts.1 += 1,
+                Kind::Dummy => {}
+            }
+            if self.surface[i] && self.in_scene[i] && self.p.kind[i] == Kind::Fluid {
+                counts.2 += 1;
+            }
+            if self.p.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let (pi, p_i) = (self.p.pos[i], self.p.pressure[i]);
+            let mut grad = Vec3::zeros();
+            for &j in self.nbrs.of(i) {
+                let j = j as usize;
+                let rij = self.p.pos[j] - pi;
+                let r2 = rij.norm_squared();
+                let w = kernel(r2.sqrt(), self.nd.re);
+                if w > 0.0 {
+                    let g = rij * ((self.p.pressure[j] + p_i) / r2 * w);
+                    grad += g;
+                    if self.p.kind[j].is_boundary() {
+                        // Reaction of the pair force on the wall particle: +V0 D/n0 (P_i+P_j)/r^2 (r_j-r_i) W.
+                        let f = g * (prm.volume * gfac);
+                        let arm = self.p.pos[j] - c;
+                        q += arm.x * f.y - arm.y * f.x;
+                    }
+                }
+            }
+            grad *= gfac;
+            let unew = self.ustar[i] - grad * (dt / rho);
+            self.p.pos[i] += (unew - self.ustar[i]) * dt;
+            self.p.vel[i] = unew;
+            let s2 = unew.norm_squared();
+            vmax = vmax.max(s2);
+            ke += 0.5 * mass * s2;
+            pe += mass * prm.gravity * self.p.pos[i].y;
+            if fault.is_none() {
+                fault = self.check_particle(i, pose_new, dt, step, time);
+            }
+        }
+        report.operators_s += t_ops.elapsed().as_secs_f64();
+
+        // Errors are agreed collectively, so no rank is left waiting in a collective.
+        let any_fault = domain.any(fault.is_some());
+        if any_fault {
+            return Err(fault.unwrap_or_else(|| {
+                StepError::Remote(format!("a fault was detected on another rank at step {step}"))
+            }));
+        }
+        report.q_fluid = domain.sum_f64(q);
+        report.kinetic_energy = domain.sum_f64(ke);
+        report.potential_energy = domain.sum_f64(pe);
+        report.max_speed = domain.max_f64(vmax.sqrt());
+        report.fluid = domain.sum_u64(counts.0);
+        report.wall = domain.sum_u64(counts.1);
+        report.surface = domain.sum_u64(counts.2);
+        Ok(report)
+    }
+
+    fn check_particle(&self, i: usize, pose: &Pose, dt: f64, step: u64, time: f64) -> Option<StepError> {
+        let (pos, vel, id) = (self.p.pos[i], self.p.vel[i], self.p.id[i]);
+        let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
+        if !finite(&pos) {
+            return Some(StepError::NotFinite { field: "position", id, step, time });
+        }
+        if !finite(&vel) || !self.p.pressure[i].is_finite() {
+            return Some(StepError::NotFinite { field: "velocity or pressure", id, step, time });
+        }
+        let body = pose.to_body(&pos);
+        let through = (self.layers.wall + self.layers.dummy) as f64 * self.params.l0;
+        if self.tank.is_outside(&body, through) {
+            return Some(StepError::Escaped { id, x: body.x, y: body.y, z: body.z, step, time });
+        }
+        let courant = vel.norm() * dt / self.params.l0;
+        if courant > 0.5 {
+            return Some(StepError::Courant { id, courant, speed: vel.norm(), dt, step, time });
+        }
+        None
+    }
+
+    /// Body-frame distance of the surge front from the left wall: the largest x of a fluid particle with
+    /// at least two fluid neighbours within the number-density radius, so isolated splashes are ignored.
+    pub fn front_x(&self, domain: &Domain, pose: &Pose) -> f64 {
+        let mut front: f64 = 0.0;
+        for i in 0..self.p.n_owned {
+            if self.p.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let pi = self.p.pos[i];
+            let fluid_nbrs = self
+                .nbrs
+                .of(i)
+                .iter()
+                .filter(|&&j| {
+                    self.p.kind[j as usize] == Kind::Fluid && (self.p.pos[j as usize] - pi).norm() < self.nd.re
+                })
+                .count();
+            if fluid_nbrs >= 2 {
+                front = front.max(pose.to_body(&pi).x);
+            }
+        }
+        domain.max_f64(front)
+    }
+}

@@ -22,11 +22,23 @@ fn main() {
     let petsc = pkg_config::Config::new()
         .atleast_version("3.18")
         .probe("PETSc")
-        .unwrap_or_else(|e| fail("PETSc 3.18 (pkg-config module PETSc)", "libpetsc-real3.18-dev libhypre-dev", &e.to_string()));
+        .unwrap_or_else(|e| {
+            fail(
+                "PETSc 3.18 (pkg-config module PETSc)",
+                "libpetsc-real3.18-dev libhypre-dev",
+                &e.to_string(),
+            )
+        });
     let mpi = pkg_config::Config::new()
         .cargo_metadata(false)
         .probe("ompi-c")
-        .unwrap_or_else(|e| fail("Open MPI (pkg-config module ompi-c)", "libopenmpi-dev openmpi-bin", &e.to_string()));
+        .unwrap_or_else(|e| {
+            fail(
+                "Open MPI (pkg-config module ompi-c)",
+                "libopenmpi-dev openmpi-bin",
+                &e.to_string(),
+            )
+        });
 
     let mut builder = bindgen::Builder::default()
         .header("src/petsc/wrapper.h")
@@ -36,9 +48,14 @@ fn main() {
         .blocklist_type("^(MPI_|ompi_)[A-Za-z0-9_]*")
         .blocklist_function("^MPI_[A-Za-z0-9_]*")
         // Variadic and long-double items bindgen cannot express; not needed by the safe layer.
-        .blocklist_function(".*Printf.*|.*VPrintf.*|PetscVSNPrintf|PetscVFPrintf.*|PetscFormatConvert.*")
+        .blocklist_function(
+            ".*Printf.*|.*VPrintf.*|PetscVSNPrintf|PetscVFPrintf.*|PetscFormatConvert.*",
+        )
         .blocklist_item("FP_.*")
-        .default_enum_style(bindgen::EnumVariation::NewType { is_bitfield: false, is_global: false })
+        .default_enum_style(bindgen::EnumVariation::NewType {
+            is_bitfield: false,
+            is_global: false,
+        })
         .derive_default(true)
         .layout_tests(false)
         .generate_comments(false)
@@ -48,11 +65,20 @@ fn main() {
     }
 
     // A missing libclang makes clang-sys panic; turn that into a message naming the package.
-    let generated = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || builder.generate()));
+    let generated =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || builder.generate()));
     let bindings = match generated {
         Ok(Ok(b)) => b,
-        Ok(Err(e)) => fail("a working PETSc header parse", "libpetsc-real3.18-dev libclang-dev clang", &e.to_string()),
-        Err(_) => fail("libclang (needed by bindgen)", "libclang-dev clang", "clang-sys could not load libclang"),
+        Ok(Err(e)) => fail(
+            "a working PETSc header parse",
+            "libpetsc-real3.18-dev libclang-dev clang",
+            &e.to_string(),
+        ),
+        Err(_) => fail(
+            "libclang (needed by bindgen)",
+            "libclang-dev clang",
+            "clang-sys could not load libclang",
+        ),
     };
     let out = PathBuf::from(env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     bindings

@@ -196,8 +196,39 @@ pub struct NumericsSpec {
     /// Artificial sound speed of the compressibility term that keeps the PPE non-singular, m/s.
     #[serde(default = "default_sound_speed")]
     pub sound_speed: f64,
+    /// Pressure-gradient model: "koshizuka" (P_j - P_min,i) or "zhang_wan" ((P_i + P_j), METHOD.md).
+    #[serde(default = "default_gradient")]
+    pub gradient: GradientModel,
+    /// Wall pressure: "ppe" (wall particles solve the PPE) or "extrapolated" (hydrostatic Neumann).
+    #[serde(default = "default_wall_pressure")]
+    pub wall_pressure: WallPressure,
     /// Simulated end time, s.
     pub end_time: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GradientModel {
+    /// Koshizuka & Oka: (P_j - P_min,i) / r^2 (r_j - r_i) W.
+    Koshizuka,
+    /// Zhang & Wan, METHOD.md section 3: (P_i + P_j) / r^2 (r_j - r_i) W, always repulsive.
+    ZhangWan,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallPressure {
+    /// Wall particles are PPE unknowns (METHOD.md section 3).
+    Ppe,
+    /// Wall pressure from the neighbouring fluid plus rho g dy (a hydrostatic Neumann condition).
+    Extrapolated,
+}
+
+fn default_gradient() -> GradientModel {
+    GradientModel::Koshizuka
+}
+fn default_wall_pressure() -> WallPressure {
+    WallPressure::Extrapolated
 }
 
 fn default_cfl() -> f64 {
@@ -371,12 +402,11 @@ impl Case {
         for a in overrides {
             apply_override(&mut value, a)?;
         }
-        let mut case: Case = Case::deserialize(toml::Value::Table(value)).map_err(|e| {
-            CaseError::Parse {
+        let mut case: Case =
+            Case::deserialize(toml::Value::Table(value)).map_err(|e| CaseError::Parse {
                 file: file.to_string(),
                 reason: describe_serde_error(&e.to_string()),
-            }
-        })?;
+            })?;
         case.base_dir = base_dir.to_path_buf();
         case.file = file.to_string();
         case.validate()?;
@@ -411,7 +441,10 @@ impl Case {
         };
         let nonneg = |key: &str, v: f64| -> Result<(), CaseError> {
             if !(v.is_finite() && v >= 0.0) {
-                Err(self.bad(key, format!("must be a non-negative finite number, got {v}")))
+                Err(self.bad(
+                    key,
+                    format!("must be a non-negative finite number, got {v}"),
+                ))
             } else {
                 Ok(())
             }
@@ -475,7 +508,10 @@ impl Case {
             ));
         }
         if !(0.0..=1.0).contains(&n.gamma) {
-            return Err(self.bad("numerics.gamma", format!("must be in [0, 1], got {}", n.gamma)));
+            return Err(self.bad(
+                "numerics.gamma",
+                format!("must be in [0, 1], got {}", n.gamma),
+            ));
         }
         if !(n.surface_alpha > 0.0 && n.surface_alpha < 1.5) {
             return Err(self.bad(
@@ -492,11 +528,17 @@ impl Case {
         pos("numerics.sound_speed", n.sound_speed)?;
         for (key, len) in [("tank.length", t.length), ("tank.height", t.height)] {
             if len < 4.0 * n.l0 {
-                return Err(self.bad(key, format!("{len} m is under 4 particle spacings (l0 = {})", n.l0)));
+                return Err(self.bad(
+                    key,
+                    format!("{len} m is under 4 particle spacings (l0 = {})", n.l0),
+                ));
             }
         }
         if n.dimension == 3 && t.breadth < 2.0 * n.l0 {
-            return Err(self.bad("tank.breadth", "a 3D tank needs at least 2 particle spacings of breadth"));
+            return Err(self.bad(
+                "tank.breadth",
+                "a 3D tank needs at least 2 particle spacings of breadth",
+            ));
         }
 
         let f = &self.fluid;
@@ -507,7 +549,10 @@ impl Case {
         if f.fill_height > t.height {
             return Err(self.bad(
                 "fluid.fill_height",
-                format!("{} m is above the tank height {} m", f.fill_height, t.height),
+                format!(
+                    "{} m is above the tank height {} m",
+                    f.fill_height, t.height
+                ),
             ));
         }
         if f.fill_height > 0.0 && f.fill_height < n.l0 {
@@ -517,7 +562,10 @@ impl Case {
             if !(x0.is_finite() && x1.is_finite() && x0 >= 0.0 && x1 <= t.length && x1 > x0) {
                 return Err(self.bad(
                     "fluid.region_x",
-                    format!("[{x0}, {x1}] must satisfy 0 <= x0 < x1 <= tank.length = {}", t.length),
+                    format!(
+                        "[{x0}, {x1}] must satisfy 0 <= x0 < x1 <= tank.length = {}",
+                        t.length
+                    ),
                 ));
             }
             if x1 - x0 < n.l0 {
@@ -527,21 +575,35 @@ impl Case {
 
         let m = &self.motion;
         if !m.heel_deg.is_finite() || m.heel_deg.abs() >= 90.0 {
-            return Err(self.bad("motion.heel_deg", "must be a finite angle within (-90, 90) degrees"));
+            return Err(self.bad(
+                "motion.heel_deg",
+                "must be a finite angle within (-90, 90) degrees",
+            ));
         }
         match m.mode {
             MotionMode::Fixed => {
                 if m.prescribed.is_some() {
-                    return Err(self.bad("motion.prescribed", "is only used with mode = \"prescribed\""));
+                    return Err(self.bad(
+                        "motion.prescribed",
+                        "is only used with mode = \"prescribed\"",
+                    ));
                 }
             }
             MotionMode::Prescribed => match &m.prescribed {
-                None => return Err(self.bad("motion.prescribed", "is required with mode = \"prescribed\"")),
+                None => {
+                    return Err(self.bad(
+                        "motion.prescribed",
+                        "is required with mode = \"prescribed\"",
+                    ))
+                }
                 Some(s) => self.validate_signal("motion.prescribed", s)?,
             },
             MotionMode::Coupled => {
                 let Some(r) = &self.roll else {
-                    return Err(self.bad("roll", "the [roll] section is required with motion.mode = \"coupled\""));
+                    return Err(self.bad(
+                        "roll",
+                        "the [roll] section is required with motion.mode = \"coupled\"",
+                    ));
                 };
                 pos("roll.inertia", r.inertia)?;
                 if !r.static_moment.is_finite() {
@@ -558,7 +620,10 @@ impl Case {
             }
         }
         if m.mode != MotionMode::Coupled && self.roll.is_some() {
-            return Err(self.bad("roll", "the [roll] section is only used with motion.mode = \"coupled\""));
+            return Err(self.bad(
+                "roll",
+                "the [roll] section is only used with motion.mode = \"coupled\"",
+            ));
         }
 
         let o = &self.output;
@@ -573,7 +638,10 @@ impl Case {
             if !SNAPSHOT_FIELDS.contains(&field.as_str()) {
                 return Err(self.bad(
                     "output.fields",
-                    format!("unknown field {field:?}; valid fields: {}", SNAPSHOT_FIELDS.join(", ")),
+                    format!(
+                        "unknown field {field:?}; valid fields: {}",
+                        SNAPSHOT_FIELDS.join(", ")
+                    ),
                 ));
             }
         }
@@ -588,7 +656,10 @@ impl Case {
         if s.max_iterations == 0 {
             return Err(self.bad("solver.max_iterations", "must be at least 1"));
         }
-        for (key, v) in [("solver.ksp_type", &s.ksp_type), ("solver.pc_type", &s.pc_type)] {
+        for (key, v) in [
+            ("solver.ksp_type", &s.ksp_type),
+            ("solver.pc_type", &s.pc_type),
+        ] {
             if v.is_empty() || !v.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
                 return Err(self.bad(key, format!("{v:?} is not a PETSc type name")));
             }
@@ -607,7 +678,10 @@ impl Case {
                     return Err(self.bad(&format!("{key}.amplitude"), "must be finite"));
                 }
                 if !(omega.is_finite() && *omega >= 0.0) {
-                    return Err(self.bad(&format!("{key}.omega"), "must be a non-negative finite frequency"));
+                    return Err(self.bad(
+                        &format!("{key}.omega"),
+                        "must be a non-negative finite frequency",
+                    ));
                 }
                 if !phase.is_finite() {
                     return Err(self.bad(&format!("{key}.phase"), "must be finite"));

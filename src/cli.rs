@@ -82,7 +82,10 @@ pub fn split_args(args: &[String]) -> (Vec<String>, Vec<String>) {
         let is_petsc = a.len() > 2
             && a.starts_with('-')
             && !a.starts_with("--")
-            && a[1..].chars().next().is_some_and(|c| c.is_ascii_alphabetic());
+            && a[1..]
+                .chars()
+                .next()
+                .is_some_and(|c| c.is_ascii_alphabetic());
         if is_petsc {
             petsc.push(a.clone());
             if let Some(next) = it.peek() {
@@ -126,7 +129,10 @@ mod tests {
             "x",
             "-q",
         ]));
-        assert_eq!(ours, s(&["mps-petsc", "run", "cases/a.toml", "--out", "x", "-q"]));
+        assert_eq!(
+            ours,
+            s(&["mps-petsc", "run", "cases/a.toml", "--out", "x", "-q"])
+        );
         assert_eq!(petsc, s(&["-ksp_type", "cg", "-log_view"]));
         let (ours, _) = split_args(&s(&["mps-petsc", "check", "a.toml"]));
         assert_eq!(ours, s(&["mps-petsc", "check", "a.toml"]));

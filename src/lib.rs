@@ -1,19 +1,19 @@
 //! mps-petsc: an MPI-parallel, PETSc-backed MPS solver for free-surface flow in rolling tanks.
 pub mod analysis;
 pub mod case;
+pub mod cli;
 pub mod domain;
 pub mod excitation;
 pub mod geometry;
+pub mod io;
+pub mod motion;
 pub mod neighbors;
 pub mod operators;
 pub mod particles;
 pub mod petsc;
 pub mod ppe;
-pub mod roll;
-pub mod step;
-pub mod cli;
-pub mod io;
-pub mod motion;
 pub mod report;
+pub mod roll;
 pub mod selftest;
 pub mod sim;
+pub mod step;

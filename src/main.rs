@@ -1,5 +1,6 @@
 use anyhow::Context;
 use clap::Parser;
+use mpi::traits::*;
 use mps_petsc::case::{Case, MotionMode};
 use mps_petsc::cli::{split_args, Cli, Command};
 use mps_petsc::geometry::{Pose, Vec3};
@@ -7,7 +8,6 @@ use mps_petsc::motion::Motion;
 use mps_petsc::particles::build_lattice;
 use mps_petsc::petsc::Petsc;
 use mps_petsc::{report, selftest, sim};
-use mpi::traits::*;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -26,7 +26,7 @@ fn main() -> ExitCode {
         return match report::analyze(&cli.command) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
-                eprintln!("error: {e:#}");
+                eprintln!("error: {}", error_text(&e));
                 ExitCode::FAILURE
             }
         };
@@ -50,16 +50,41 @@ fn main() -> ExitCode {
         Err(e) => {
             // Every rank reaches here with an agreed error; rank 0 reports it, other ranks report only
             // what they saw themselves.
-            let remote = format!("{e:#}").contains("another rank stopped the run");
+            let text = error_text(&e);
+            let remote = text.contains("another rank stopped the run");
             if rank == 0 || !remote {
-                eprintln!("error{}: {e:#}", if rank == 0 { String::new() } else { format!(" (rank {rank})") });
+                let who = if rank == 0 {
+                    String::new()
+                } else {
+                    format!(" (rank {rank})")
+                };
+                eprintln!("error{who}: {text}");
             }
             ExitCode::FAILURE
         }
     }
 }
 
-fn dispatch(petsc: &Petsc, world: &mpi::topology::SimpleCommunicator, cli: &Cli) -> anyhow::Result<()> {
+/// The error chain, without repeating a cause that a message already quotes.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if !out.contains(&c) {
+            if !out.is_empty() {
+                out.push_str(": ");
+            }
+            out.push_str(&c);
+        }
+    }
+    out
+}
+
+fn dispatch(
+    petsc: &Petsc,
+    world: &mpi::topology::SimpleCommunicator,
+    cli: &Cli,
+) -> anyhow::Result<()> {
     let root = world.rank() == 0;
     match &cli.command {
         Command::Run {
@@ -85,7 +110,7 @@ fn dispatch(petsc: &Petsc, world: &mpi::topology::SimpleCommunicator, cli: &Cli)
                 max_steps: *max_steps,
             };
             let s = sim::run(petsc, world, &c, &opts)?;
-            if root && !cli.quiet {
+            if root {
                 println!(
                     "done: {} steps to t = {:.4} s in {:.1} s wall; {} fluid particles; {} snapshots; output in {}",
                     s.steps,
@@ -150,7 +175,15 @@ fn dispatch(petsc: &Petsc, world: &mpi::topology::SimpleCommunicator, cli: &Cli)
 
 fn print_summary(c: &Case) -> anyhow::Result<()> {
     let n = &c.numerics;
-    println!("case: {}{}", c.file, if c.title.is_empty() { String::new() } else { format!(" ({})", c.title) });
+    println!(
+        "case: {}{}",
+        c.file,
+        if c.title.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", c.title)
+        }
+    );
     println!(
         "  tank: {} m long x {} m high x {} m broad, roll axis {} m above the bottom at mid-length{}",
         c.tank.length,
@@ -163,7 +196,11 @@ fn print_summary(c: &Case) -> anyhow::Result<()> {
     let motion = Motion::from_case(c)?;
     let phi0 = motion.sample_at(0.0).phi;
     if c.has_fluid() {
-        let pose = Pose::new(phi0, 0.0, Vec3::new(0.5 * c.tank.length, c.tank.axis_height, 0.0));
+        let pose = Pose::new(
+            phi0,
+            0.0,
+            Vec3::new(0.5 * c.tank.length, c.tank.axis_height, 0.0),
+        );
         let (p, layers) = build_lattice(c, &pose);
         let k = p.counts_owned();
         println!(
@@ -178,7 +215,12 @@ fn print_summary(c: &Case) -> anyhow::Result<()> {
         let [x0, x1] = c.fluid_region_x();
         println!(
             "  fluid: density {} kg/m3, nu {} m2/s, fill {} m over x in [{}, {}] m, g = {} m/s2",
-            c.fluid.density, c.fluid.kinematic_viscosity, c.fluid.fill_height, x0, x1, c.fluid.gravity
+            c.fluid.density,
+            c.fluid.kinematic_viscosity,
+            c.fluid.fill_height,
+            x0,
+            x1,
+            c.fluid.gravity
         );
     } else {
         println!("  particles: none (empty tank: the roll equation alone, no PPE)");
@@ -196,12 +238,20 @@ fn print_summary(c: &Case) -> anyhow::Result<()> {
             c.dt_max()
         ),
     }
-    println!("  end time: {} s ({} fixed steps)", n.end_time, (n.end_time / n.dt).ceil());
+    println!(
+        "  end time: {} s ({} fixed steps)",
+        n.end_time,
+        (n.end_time / n.dt).ceil()
+    );
     let mode = match c.motion.mode {
         MotionMode::Fixed => format!("fixed at {} deg heel", c.motion.heel_deg),
         MotionMode::Prescribed => "prescribed roll".to_string(),
         MotionMode::Coupled => {
-            let r = c.roll.as_ref().map(|r| format!("{:?}", r.slider)).unwrap_or_default();
+            let r = c
+                .roll
+                .as_ref()
+                .map(|r| format!("{:?}", r.slider))
+                .unwrap_or_default();
             format!("coupled roll equation, slider {r}")
         }
     };
@@ -210,16 +260,28 @@ fn print_summary(c: &Case) -> anyhow::Result<()> {
         "  output: {} ; series every {} step(s){}; snapshots {}",
         c.output.directory.display(),
         c.output.series_every,
-        if c.output.surge_front { " with front_x" } else { "" },
+        if c.output.surge_front {
+            " with front_x"
+        } else {
+            ""
+        },
         if c.output.snapshot_interval > 0.0 {
-            format!("every {} s, fields {}", c.output.snapshot_interval, c.output.fields.join(", "))
+            format!(
+                "every {} s, fields {}",
+                c.output.snapshot_interval,
+                c.output.fields.join(", ")
+            )
         } else {
             "off".into()
         }
     );
     println!(
         "  solver: {} + {}, rtol {}, max {} iterations, initial guess {:?}",
-        c.solver.ksp_type, c.solver.pc_type, c.solver.rtol, c.solver.max_iterations, c.solver.initial_guess
+        c.solver.ksp_type,
+        c.solver.pc_type,
+        c.solver.rtol,
+        c.solver.max_iterations,
+        c.solver.initial_guess
     );
     Ok(())
 }

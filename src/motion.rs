@@ -46,8 +46,12 @@ impl MotionSample {
 }
 
 pub enum Motion {
-    Fixed { phi: f64 },
-    Prescribed { signal: Excitation },
+    Fixed {
+        phi: f64,
+    },
+    Prescribed {
+        signal: Excitation,
+    },
     Coupled {
         integrator: RollIntegrator,
         slider: Excitation,
@@ -92,10 +96,13 @@ impl Motion {
             },
             MotionMode::Prescribed => {
                 // Validation guarantees the signal is present.
-                let spec = m.prescribed.as_ref().ok_or_else(|| ExcitationError::Invalid {
-                    path: case.file.clone().into(),
-                    reason: "motion.prescribed missing".into(),
-                })?;
+                let spec = m
+                    .prescribed
+                    .as_ref()
+                    .ok_or_else(|| ExcitationError::Invalid {
+                        path: case.file.clone().into(),
+                        reason: "motion.prescribed missing".into(),
+                    })?;
                 Motion::Prescribed {
                     signal: signal(case, spec, std::f64::consts::PI / 180.0)?,
                 }

@@ -119,10 +119,7 @@ impl NeighborList {
         self.start.reserve(n + 1);
         self.start.push(0);
         self.idx.clear();
-        let (zr, yr) = (
-            if dim == 3 { 1isize } else { 0 },
-            1isize,
-        );
+        let (zr, yr) = (if dim == 3 { 1isize } else { 0 }, 1isize);
         for i in 0..n {
             if owner(i) {
                 let pi = pos[i];
@@ -177,7 +174,9 @@ mod tests {
         let mut pos = Vec::new();
         let mut s = 12345u64;
         let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         for _ in 0..2000 {
@@ -186,7 +185,13 @@ mod tests {
         for dim in [2, 3] {
             let pts: Vec<Vec3> = pos
                 .iter()
-                .map(|p| if dim == 2 { Vec3::new(p.x, p.y, 0.0) } else { *p })
+                .map(|p| {
+                    if dim == 2 {
+                        Vec3::new(p.x, p.y, 0.0)
+                    } else {
+                        *p
+                    }
+                })
                 .collect();
             let mut nl = NeighborList::default();
             let r = 0.03;

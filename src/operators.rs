@@ -80,10 +80,21 @@ mod tests {
         let l0 = 0.004;
         for (d, re, n0, lam, f0) in table {
             let c = LatticeConstants::new(d, l0, re);
-            assert!((c.n0 - n0).abs() < 1e-4 * n0, "D={d} re={re}: n0 {} vs {n0}", c.n0);
+            assert!(
+                (c.n0 - n0).abs() < 1e-4 * n0,
+                "D={d} re={re}: n0 {} vs {n0}",
+                c.n0
+            );
             let lam_l0 = c.lambda0 / (l0 * l0);
-            assert!((lam_l0 - lam).abs() < 1e-4 * lam, "D={d} re={re}: lambda0 {lam_l0} vs {lam}");
-            assert!((c.f0 - f0).abs() < 1e-4, "D={d} re={re}: F0 {} vs {f0}", c.f0);
+            assert!(
+                (lam_l0 - lam).abs() < 1e-4 * lam,
+                "D={d} re={re}: lambda0 {lam_l0} vs {lam}"
+            );
+            assert!(
+                (c.f0 - f0).abs() < 1e-4,
+                "D={d} re={re}: F0 {} vs {f0}",
+                c.f0
+            );
         }
     }
 
@@ -94,5 +105,155 @@ mod tests {
         assert!((kernel(1.0, re) - (2.1 / (0.85 + 0.315) - 1.0)).abs() < 1e-12);
         assert!(kernel(re, re).abs() < 1e-12);
         assert_eq!(kernel(2.2, re), 0.0);
+    }
+}
+
+use crate::geometry::Vec3;
+
+/// Pair term of the gradient model: (P_j + P_i) / r^2 (r_j - r_i) W. Multiply the sum by D/n0.
+#[inline]
+pub fn gradient_pair(rij: &Vec3, r2: f64, p_sum: f64, w: f64) -> Vec3 {
+    rij * (p_sum / r2 * w)
+}
+
+/// Pair term of the divergence model: (u_j - u_i) . (r_j - r_i) / r^2 W. Multiply the sum by D/n0.
+#[inline]
+pub fn divergence_pair(uij: &Vec3, rij: &Vec3, r2: f64, w: f64) -> f64 {
+    uij.dot(rij) / r2 * w
+}
+
+/// <grad P>_i = D/n0 sum_j (P_j + P_i)/r^2 (r_j - r_i) W over `nbrs` (METHOD.md section 3).
+pub fn gradient(
+    pos: &[Vec3],
+    p: &[f64],
+    i: usize,
+    nbrs: &[u32],
+    c: &LatticeConstants,
+    dim: usize,
+) -> Vec3 {
+    let mut g = Vec3::zeros();
+    for &j in nbrs {
+        let j = j as usize;
+        let rij = pos[j] - pos[i];
+        let r2 = rij.norm_squared();
+        let w = kernel(r2.sqrt(), c.re);
+        if w > 0.0 {
+            g += gradient_pair(&rij, r2, p[j] + p[i], w);
+        }
+    }
+    g * (dim as f64 / c.n0)
+}
+
+/// <lap phi>_i = 2D/(n0 lambda0) sum_j (phi_j - phi_i) W (Koshizuka & Oka).
+pub fn laplacian(
+    pos: &[Vec3],
+    f: &[f64],
+    i: usize,
+    nbrs: &[u32],
+    c: &LatticeConstants,
+    dim: usize,
+) -> f64 {
+    let mut s = 0.0;
+    for &j in nbrs {
+        let j = j as usize;
+        let w = kernel((pos[j] - pos[i]).norm(), c.re);
+        s += (f[j] - f[i]) * w;
+    }
+    s * c.laplacian_factor(dim)
+}
+
+/// <div u>_i = D/n0 sum_j (u_j - u_i).(r_j - r_i)/r^2 W.
+pub fn divergence(
+    pos: &[Vec3],
+    u: &[Vec3],
+    i: usize,
+    nbrs: &[u32],
+    c: &LatticeConstants,
+    dim: usize,
+) -> f64 {
+    let mut s = 0.0;
+    for &j in nbrs {
+        let j = j as usize;
+        let rij = pos[j] - pos[i];
+        let r2 = rij.norm_squared();
+        let w = kernel(r2.sqrt(), c.re);
+        if w > 0.0 {
+            s += divergence_pair(&(u[j] - u[i]), &rij, r2, w);
+        }
+    }
+    s * (dim as f64 / c.n0)
+}
+
+/// n_i = sum_j W(r_ij).
+pub fn number_density(pos: &[Vec3], i: usize, nbrs: &[u32], re: f64) -> f64 {
+    nbrs.iter()
+        .map(|&j| kernel((pos[j as usize] - pos[i]).norm(), re))
+        .sum()
+}
+
+#[cfg(test)]
+mod operator_tests {
+    use super::*;
+    use crate::neighbors::NeighborList;
+
+    /// A lattice of spacing l0 around the origin, big enough that the centre particle has full support.
+    fn lattice(dim: usize, l0: f64, half: i32) -> (Vec<Vec3>, usize) {
+        let mut pos = Vec::new();
+        let kz = if dim == 3 { half } else { 0 };
+        let mut centre = 0;
+        for k in -kz..=kz {
+            for j in -half..=half {
+                for i in -half..=half {
+                    if i == 0 && j == 0 && k == 0 {
+                        centre = pos.len();
+                    }
+                    pos.push(Vec3::new(i as f64 * l0, j as f64 * l0, k as f64 * l0));
+                }
+            }
+        }
+        (pos, centre)
+    }
+
+    /// On an interior particle of the ideal lattice the models are exact for these fields (by lattice
+    /// symmetry and because n0 and lambda0 come from the same lattice), so the tolerance is round-off: 1e-9
+    /// relative.
+    #[test]
+    fn operators_exact_on_interior_lattice() {
+        let l0 = 0.004;
+        for dim in [2, 3] {
+            for re in [2.1, 3.1, 4.0] {
+                let c = LatticeConstants::new(dim, l0, re);
+                let (pos, i) = lattice(dim, l0, 6);
+                let mut nl = NeighborList::default();
+                nl.build(&pos, |_| true, |k| k == i, c.re, dim);
+                let nb = nl.of(i);
+                let n = number_density(&pos, i, nb, c.re);
+                assert!((n - c.n0).abs() < 1e-9 * c.n0, "n0 D={dim} re={re}");
+                // Gradient of the linear field P = a . r.
+                let a = Vec3::new(3.0, -2.0, if dim == 3 { 1.5 } else { 0.0 });
+                let p: Vec<f64> = pos.iter().map(|r| a.dot(r) + 7.0).collect();
+                let g = gradient(&pos, &p, i, nb, &c, dim);
+                assert!(
+                    (g - a).norm() < 1e-9 * a.norm(),
+                    "grad D={dim} re={re}: {g:?}"
+                );
+                // Laplacian of phi = x^2 + 2 y^2 (+ 3 z^2): exact value 2 + 4 (+ 6).
+                let f: Vec<f64> = pos
+                    .iter()
+                    .map(|r| r.x * r.x + 2.0 * r.y * r.y + 3.0 * r.z * r.z)
+                    .collect();
+                let want = if dim == 3 { 12.0 } else { 6.0 };
+                let l = laplacian(&pos, &f, i, nb, &c, dim);
+                assert!((l - want).abs() < 1e-9 * want, "lap D={dim} re={re}: {l}");
+                // Divergence of u = (x, 2y, 3z): exact 3 (2D) or 6 (3D).
+                let u: Vec<Vec3> = pos
+                    .iter()
+                    .map(|r| Vec3::new(r.x, 2.0 * r.y, 3.0 * r.z))
+                    .collect();
+                let want = if dim == 3 { 6.0 } else { 3.0 };
+                let dv = divergence(&pos, &u, i, nb, &c, dim);
+                assert!((dv - want).abs() < 1e-9 * want, "div D={dim} re={re}: {dv}");
+            }
+        }
     }
 }

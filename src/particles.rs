@@ -145,11 +145,18 @@ pub fn build_lattice(case: &Case, pose0: &Pose) -> (Particles, BoundaryLayers) {
     let dim = case.dimension();
     let l0 = case.numerics.l0;
     let t = &case.tank;
-    let re_max = case.numerics.re_laplacian.max(case.numerics.re_number_density);
+    let re_max = case
+        .numerics
+        .re_laplacian
+        .max(case.numerics.re_number_density);
     let layers = BoundaryLayers::for_radii(case.numerics.re_number_density, re_max);
     let nx = (t.length / l0).round() as i64;
     let ny = (t.height / l0).round() as i64;
-    let nz = if dim == 3 { (t.breadth / l0).round() as i64 } else { 1 };
+    let nz = if dim == 3 {
+        (t.breadth / l0).round() as i64
+    } else {
+        1
+    };
     let mut p = Particles {
         dim,
         l0,
@@ -189,7 +196,10 @@ pub fn build_lattice(case: &Case, pose0: &Pose) -> (Particles, BoundaryLayers) {
                 }
                 n
             };
-            let (mut lo, mut hi) = (pose0.center.y - 2.0 * t.length, pose0.center.y + 2.0 * t.length);
+            let (mut lo, mut hi) = (
+                pose0.center.y - 2.0 * t.length,
+                pose0.center.y + 2.0 * t.length,
+            );
             for _ in 0..100 {
                 let mid = 0.5 * (lo + hi);
                 if level_count(mid) < target {

@@ -39,7 +39,12 @@ impl PpeSystem {
     }
 
     /// Appends one row; `entries` are (global column, value).
-    pub fn push_row(&mut self, entries: impl Iterator<Item = (PetscInt, f64)>, rhs: f64, guess: f64) {
+    pub fn push_row(
+        &mut self,
+        entries: impl Iterator<Item = (PetscInt, f64)>,
+        rhs: f64,
+        guess: f64,
+    ) {
         for (c, v) in entries {
             self.cols.push(c);
             self.vals.push(v);
@@ -98,7 +103,11 @@ impl<'p> PpeSolver<'p> {
             petsc.set_default_option("-pc_hypre_boomeramg_coarsen_type", "HMIS")?;
             petsc.set_default_option("-pc_hypre_boomeramg_interp_type", "ext+i")?;
             petsc.set_default_option("-pc_hypre_boomeramg_P_max", "4")?;
-            petsc.set_default_option("-pc_hypre_boomeramg_relax_type_all", "l1scaled-SOR/Jacobi")?;
+            // Aggressive coarsening: 3.6x cheaper AMG setup on the 2D TC9 PPE for 2x the iterations,
+            // 29 ms against 41 ms per step (run_scripts/compare_preconditioners).
+            petsc.set_default_option("-pc_hypre_boomeramg_agg_nl", "1")?;
+            petsc
+                .set_default_option("-pc_hypre_boomeramg_relax_type_all", "l1scaled-SOR/Jacobi")?;
         }
         let settings = KspSettings {
             ksp_type: spec.ksp_type.clone(),
@@ -150,7 +159,11 @@ impl<'p> PpeSolver<'p> {
             a.set_row(lo + r as PetscInt, &sys.cols[s..e], &sys.vals[s..e])?;
         }
         a.assemble()?;
-        let mallocs = if self.check_mallocs { a.info()?.mallocs } else { 0.0 };
+        let mallocs = if self.check_mallocs {
+            a.info()?.mallocs
+        } else {
+            0.0
+        };
         let mut b = Vector::new(self.petsc, comm, n)?;
         b.copy_from(&sys.rhs)?;
         let mut x = Vector::new(self.petsc, comm, n)?;

@@ -2,8 +2,8 @@
 //! and the roll plot (the paper's Fig. 2).
 
 use crate::analysis::{
-    dominant_omega, fit_fundamental, peak_error, phase_lag_deg, plot_roll, positive_peaks, rms_error,
-    steady_amplitude, wrap_deg_0_360, Curve, Series,
+    dominant_omega, fit_fundamental, peak_error, phase_lag_deg, plot_roll, positive_peaks,
+    rms_error, steady_amplitude, wrap_deg_0_360, Curve, Series,
 };
 use crate::cli::Command;
 use anyhow::{bail, Context};
@@ -40,7 +40,11 @@ pub fn analyze(cmd: &Command) -> anyhow::Result<()> {
     let q_exc = s.column("q_excitation")?.to_vec();
     let q_fluid = s.column("q_fluid")?.to_vec();
     if t.len() < 10 {
-        bail!("{}: only {} rows, too short to analyse", series_path.display(), t.len());
+        bail!(
+            "{}: only {} rows, too short to analyse",
+            series_path.display(),
+            t.len()
+        );
     }
     let t_end = *t.last().unwrap_or(&0.0);
     let omega = dominant_omega(&t, &xi, 0.0, t_end)
@@ -50,7 +54,12 @@ pub fn analyze(cmd: &Command) -> anyhow::Result<()> {
     let t_from = (t_end - *periods as f64 * period).max(0.0);
     let peaks = positive_peaks(&t, &phi_deg, 0.5 * period);
     let amp = steady_amplitude(&peaks, t_from).unwrap_or(f64::NAN);
-    println!("series: {} ({} rows, t = 0..{:.3} s)", series_path.display(), t.len(), t_end);
+    println!(
+        "series: {} ({} rows, t = 0..{:.3} s)",
+        series_path.display(),
+        t.len(),
+        t_end
+    );
     println!("fundamental: omega = {omega:.4} rad/s (period {period:.4} s); window {t_from:.2}..{t_end:.2} s");
     let list: Vec<String> = peaks.iter().map(|(_, y)| format!("{y:.2}")).collect();
     println!("positive roll peaks (deg): {}", list.join(", "));
@@ -73,12 +82,20 @@ pub fn analyze(cmd: &Command) -> anyhow::Result<()> {
         let ye = e.column(experiment_column)?.to_vec();
         let rms = rms_error(&t, &phi_deg, &te, &ye, 0.0, t_end);
         let (rp, ep, rel) = peak_error(&t, &phi_deg, &te, &ye, t_from, t_end);
-        println!("against {} [{}]: RMS {rms:.3} deg over 0..{t_end:.2} s", exp.display(), experiment_column);
+        println!(
+            "against {} [{}]: RMS {rms:.3} deg over 0..{t_end:.2} s",
+            exp.display(),
+            experiment_column
+        );
         println!(
             "peak roll in window: run {rp:.3} deg, experiment {ep:.3} deg, error {:+.1}%",
             100.0 * rel
         );
-        curves.push(Curve::line(format!("experiment ({experiment_column})"), te, ye));
+        curves.push(Curve::line(
+            format!("experiment ({experiment_column})"),
+            te,
+            ye,
+        ));
     }
     if let Some(other) = compare {
         let o = Series::read_csv(&other.join("series.csv"))

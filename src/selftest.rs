@@ -50,7 +50,9 @@ pub fn poisson(
         g
     };
     let exact = |c: [usize; 3]| -> f64 {
-        (0..dim).map(|k| (pi * (c[k] as f64 + 1.0) * h).sin()).product()
+        (0..dim)
+            .map(|k| (pi * (c[k] as f64 + 1.0) * h).sin())
+            .product()
     };
     let mut diag_counts = Vec::with_capacity(hi - lo);
     let mut off_counts = Vec::with_capacity(hi - lo);

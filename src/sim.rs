@@ -105,11 +105,7 @@ pub fn run(
     let dim = case.dimension();
     let l0 = case.numerics.l0;
     let center = Vec3::new(0.5 * case.tank.length, case.tank.axis_height, 0.0);
-    let mut domain = Domain::new(
-        world.duplicate(),
-        -8.0 * l0,
-        case.tank.length + 8.0 * l0,
-    );
+    let mut domain = Domain::new(world.duplicate(), -8.0 * l0, case.tank.length + 8.0 * l0);
     let root = domain.rank() == 0;
 
     // Output directory: rank 0 creates it; every rank learns whether it worked.
@@ -145,14 +141,13 @@ pub fn run(
         let ppe = PpeSolver::new(petsc, domain.comm(), &case.solver, dim)?;
         let mut f = Fluid::new(params, case, particles, layers, ppe);
         // The level in the world frame: the highest fluid particle centre plus l0/2.
-        let top = f
-            .p
-            .pos
-            .iter()
-            .zip(&f.p.kind)
-            .filter(|(_, k)| **k == Kind::Fluid)
-            .map(|(p, _)| p.y)
-            .fold(f64::NEG_INFINITY, f64::max);
+        let top =
+            f.p.pos
+                .iter()
+                .zip(&f.p.kind)
+                .filter(|(_, k)| **k == Kind::Fluid)
+                .map(|(p, _)| p.y)
+                .fold(f64::NEG_INFINITY, f64::max);
         let level = domain.max_f64(top) + 0.5 * l0;
         f.set_hydrostatic_pressure(level);
         fluid = Some(f);
@@ -363,7 +358,9 @@ fn write_snapshot(
 ) -> Result<(), SimError> {
     let dim = f.params.dim;
     let p = &f.p;
-    let sel: Vec<usize> = (0..p.n_owned).filter(|&i| p.kind[i] != Kind::Dummy).collect();
+    let sel: Vec<usize> = (0..p.n_owned)
+        .filter(|&i| p.kind[i] != Kind::Dummy)
+        .collect();
     let mut position = Vec::with_capacity(sel.len() * dim);
     let mut velocity = Vec::with_capacity(sel.len() * dim);
     for &i in &sel {

@@ -5,14 +5,14 @@
 //! Walls and dummies move rigidly with the tank pose handed in by the caller; the fluid sees their
 //! velocities in the viscous and divergence terms.
 
-use crate::case::Case;
+use crate::case::{Case, GradientModel, WallPressure};
 use crate::domain::{Domain, DomainError};
 use crate::geometry::{Pose, TankBox, Vec3};
 use crate::neighbors::{Grid, NeighborList};
-use crate::operators::{kernel, LatticeConstants};
+use crate::operators::{divergence_pair, gradient_pair, kernel, LatticeConstants};
 use crate::particles::{BoundaryLayers, Kind, Particles};
-use crate::ppe::{PpeError, PpeSolver, PpeStats, PpeSystem};
 use crate::petsc::PetscInt;
+use crate::ppe::{PpeError, PpeSolver, PpeStats, PpeSystem};
 use std::time::Instant;
 
 /// Physical and numerical constants of the fluid step.
@@ -36,6 +36,9 @@ pub struct FluidParams {
     pub skin: f64,
     /// Particle volume, m^3: l0^3 in 3D, l0^2 times the tank breadth in 2D.
     pub volume: f64,
+    /// Wall particles solve the PPE (true) or take the pressure extrapolated from the fluid (false).
+    pub wall_ppe: bool,
+    pub gradient: GradientModel,
 }
 
 impl FluidParams {
@@ -59,6 +62,8 @@ impl FluidParams {
             sound_speed: n.sound_speed,
             skin: 0.2 * l0,
             volume,
+            wall_ppe: n.wall_pressure == WallPressure::Ppe,
+            gradient: n.gradient,
         }
     }
 
@@ -70,7 +75,9 @@ impl FluidParams {
 /// What went wrong in a step, with where and which particles.
 #[derive(Debug, thiserror::Error)]
 pub enum StepError {
-    #[error("NaN or infinite value in {field} of particle id {id} at step {step}, t = {time:.6} s")]
+    #[error(
+        "NaN or infinite value in {field} of particle id {id} at step {step}, t = {time:.6} s"
+    )]
     NotFinite {
         field: &'static str,
         id: u64,
@@ -242,7 +249,8 @@ impl<'p> Fluid<'p> {
         }
         self.in_scene.clear();
         self.in_scene.extend(
-            (0..p.len()).map(|i| p.kind[i] == Kind::Fluid || near[grid.index(grid.coords(&p.pos[i]))]),
+            (0..p.len())
+                .map(|i| p.kind[i] == Kind::Fluid || near[grid.index(grid.coords(&p.pos[i]))]),
         );
     }
 
@@ -380,7 +388,7 @@ impl<'p> Fluid<'p> {
         let mut n_unknown = 0u64;
         for i in 0..n_owned {
             let k = self.p.kind[i];
-            if !self.surface[i] && (k == Kind::Fluid || self.active_wall[i]) {
+            if !self.surface[i] && (k == Kind::Fluid || (self.active_wall[i] && prm.wall_ppe)) {
                 n_unknown += 1;
             }
         }
@@ -393,7 +401,7 @@ impl<'p> Fluid<'p> {
             let mut next = offset as i32;
             for i in 0..n_owned {
                 let k = self.p.kind[i];
-                if !self.surface[i] && (k == Kind::Fluid || self.active_wall[i]) {
+                if !self.surface[i] && (k == Kind::Fluid || (self.active_wall[i] && prm.wall_ppe)) {
                     self.ppe_index[i] = next;
                     next += 1;
                 }
@@ -401,7 +409,8 @@ impl<'p> Fluid<'p> {
         }
         // Ghost surface flags travel with the index: -1 and surface means Dirichlet, -2 Neumann.
         for i in 0..n_owned {
-            if self.ppe_index[i] < 0 && !(self.surface[i] && self.p.kind[i] != Kind::Dummy) {
+            let dirichlet = self.surface[i] && (self.p.kind[i] == Kind::Fluid || prm.wall_ppe);
+            if self.ppe_index[i] < 0 && !dirichlet {
                 self.ppe_index[i] = -2;
             }
         }
@@ -437,7 +446,7 @@ impl<'p> Fluid<'p> {
                 let r = r2.sqrt();
                 let wn = kernel(r, self.nd.re);
                 if wn > 0.0 {
-                    div += (self.p.vel[j] - ui).dot(&rij) / r2 * wn;
+                    div += divergence_pair(&(self.p.vel[j] - ui), &rij, r2, wn);
                 }
                 let idx = self.ppe_index[j];
                 if idx == -2 {
@@ -486,6 +495,10 @@ impl<'p> Fluid<'p> {
                 self.p.pressure[i] = 0.0;
             }
         }
+        if !prm.wall_ppe {
+            self.extrapolate_wall_pressure(n_owned);
+            domain.update_ghosts_f64(&mut self.p.pressure, n_owned)?;
+        }
         report.halo_s += t.elapsed().as_secs_f64();
 
         // Corrector and the fluid moment on the walls.
@@ -510,6 +523,17 @@ impl<'p> Fluid<'p> {
                 continue;
             }
             let (pi, p_i) = (self.p.pos[i], self.p.pressure[i]);
+            let koshizuka = prm.gradient == GradientModel::Koshizuka;
+            let pmin = if koshizuka {
+                self.nbrs
+                    .of(i)
+                    .iter()
+                    .filter(|&&j| (self.p.pos[j as usize] - pi).norm() < self.nd.re)
+                    .map(|&j| self.p.pressure[j as usize])
+                    .fold(p_i, f64::min)
+            } else {
+                0.0
+            };
             let mut grad = Vec3::zeros();
             for &j in self.nbrs.of(i) {
                 let j = j as usize;
@@ -517,7 +541,12 @@ impl<'p> Fluid<'p> {
                 let r2 = rij.norm_squared();
                 let w = kernel(r2.sqrt(), self.nd.re);
                 if w > 0.0 {
-                    let g = rij * ((self.p.pressure[j] + p_i) / r2 * w);
+                    let psum = if koshizuka {
+                        self.p.pressure[j] - pmin
+                    } else {
+                        self.p.pressure[j] + p_i
+                    };
+                    let g = gradient_pair(&rij, r2, psum, w);
                     grad += g;
                     if self.p.kind[j].is_boundary() {
                         // Reaction of the pair force on the wall particle: +V0 D/n0 (P_i+P_j)/r^2 (r_j-r_i) W.
@@ -531,6 +560,8 @@ impl<'p> Fluid<'p> {
             let unew = self.ustar[i] - grad * (dt / rho);
             self.p.pos[i] += (unew - self.ustar[i]) * dt;
             self.p.vel[i] = unew;
+            // Slabs are cut in the body frame.
+            self.p.body[i] = pose_new.to_body(&self.p.pos[i]);
             let s2 = unew.norm_squared();
             vmax = vmax.max(s2);
             ke += 0.5 * mass * s2;
@@ -545,7 +576,9 @@ impl<'p> Fluid<'p> {
         let any_fault = domain.any(fault.is_some());
         if any_fault {
             return Err(fault.unwrap_or_else(|| {
-                StepError::Remote(format!("a fault was detected on another rank at step {step}"))
+                StepError::Remote(format!(
+                    "a fault was detected on another rank at step {step}"
+                ))
             }));
         }
         report.q_fluid = domain.sum_f64(q);
@@ -558,23 +591,77 @@ impl<'p> Fluid<'p> {
         Ok(report)
     }
 
-    fn check_particle(&self, i: usize, pose: &Pose, dt: f64, step: u64, time: f64) -> Option<StepError> {
+    /// Wall pressure from the fluid next to it with the hydrostatic correction (a Neumann condition
+    /// dP/dn = rho g . n): P_w = sum_j W (P_j + rho g (y_j - y_w)) / sum_j W over fluid j.
+    fn extrapolate_wall_pressure(&mut self, n_owned: usize) {
+        let rg = self.params.density * self.params.gravity;
+        for i in 0..n_owned {
+            if self.p.kind[i] != Kind::Wall || !self.active_wall[i] {
+                continue;
+            }
+            let pi = self.p.pos[i];
+            let (mut num, mut den) = (0.0, 0.0);
+            for &j in self.nbrs.of(i) {
+                let j = j as usize;
+                if self.p.kind[j] != Kind::Fluid {
+                    continue;
+                }
+                let w = kernel((self.p.pos[j] - pi).norm(), self.lap.re);
+                num += w * (self.p.pressure[j] + rg * (self.p.pos[j].y - pi.y));
+                den += w;
+            }
+            self.p.pressure[i] = if den > 0.0 { (num / den).max(0.0) } else { 0.0 };
+        }
+    }
+
+    fn check_particle(
+        &self,
+        i: usize,
+        pose: &Pose,
+        dt: f64,
+        step: u64,
+        time: f64,
+    ) -> Option<StepError> {
         let (pos, vel, id) = (self.p.pos[i], self.p.vel[i], self.p.id[i]);
         let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
         if !finite(&pos) {
-            return Some(StepError::NotFinite { field: "position", id, step, time });
+            return Some(StepError::NotFinite {
+                field: "position",
+                id,
+                step,
+                time,
+            });
         }
         if !finite(&vel) || !self.p.pressure[i].is_finite() {
-            return Some(StepError::NotFinite { field: "velocity or pressure", id, step, time });
+            return Some(StepError::NotFinite {
+                field: "velocity or pressure",
+                id,
+                step,
+                time,
+            });
         }
         let body = pose.to_body(&pos);
         let through = (self.layers.wall + self.layers.dummy) as f64 * self.params.l0;
         if self.tank.is_outside(&body, through) {
-            return Some(StepError::Escaped { id, x: body.x, y: body.y, z: body.z, step, time });
+            return Some(StepError::Escaped {
+                id,
+                x: body.x,
+                y: body.y,
+                z: body.z,
+                step,
+                time,
+            });
         }
         let courant = vel.norm() * dt / self.params.l0;
         if courant > 0.5 {
-            return Some(StepError::Courant { id, courant, speed: vel.norm(), dt, step, time });
+            return Some(StepError::Courant {
+                id,
+                courant,
+                speed: vel.norm(),
+                dt,
+                step,
+                time,
+            });
         }
         None
     }
@@ -593,7 +680,8 @@ impl<'p> Fluid<'p> {
                 .of(i)
                 .iter()
                 .filter(|&&j| {
-                    self.p.kind[j as usize] == Kind::Fluid && (self.p.pos[j as usize] - pi).norm() < self.nd.re
+                    self.p.kind[j as usize] == Kind::Fluid
+                        && (self.p.pos[j as usize] - pi).norm() < self.nd.re
                 })
                 .count();
             if fluid_nbrs >= 2 {

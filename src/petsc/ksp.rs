@@ -54,6 +54,7 @@ pub struct SolveStats {
 
 pub struct Ksp<'p> {
     raw: sys::KSP,
+    local_rows: Option<usize>,
     _petsc: PhantomData<&'p Petsc<'p>>,
 }
 
@@ -73,6 +74,7 @@ impl<'p> Ksp<'p> {
         unsafe { check(sys::KSPCreate(comm.as_raw(), &mut raw))? };
         let ksp = Ksp {
             raw,
+            local_rows: None,
             _petsc: PhantomData,
         };
         let ksp_type = cstr(&settings.ksp_type)?;
@@ -110,8 +112,14 @@ impl<'p> Ksp<'p> {
         Ok(ksp)
     }
 
-    /// Sets the operator (also used to build the preconditioner).
+    /// Sets the operator (also used to build the preconditioner). A change of local size (particles
+    /// entering or leaving the PPE) resets the solver first, as PETSc requires.
     pub fn set_operator(&mut self, a: &Matrix<'p>) -> PetscResult<()> {
+        let rows = a.local_rows();
+        if self.local_rows.is_some_and(|r| r != rows) {
+            unsafe { check(sys::KSPReset(self.raw))? };
+        }
+        self.local_rows = Some(rows);
         unsafe { check(sys::KSPSetOperators(self.raw, a.raw, a.raw)) }
     }
 
@@ -185,8 +193,16 @@ impl<'p> Ksp<'p> {
             check(sys::KSPGetType(self.raw, &mut kt))?;
             check(sys::KSPGetPC(self.raw, &mut pc))?;
             check(sys::PCGetType(pc, &mut pt))?;
-            let k = if kt.is_null() { String::new() } else { CStr::from_ptr(kt).to_string_lossy().into_owned() };
-            let p = if pt.is_null() { String::new() } else { CStr::from_ptr(pt).to_string_lossy().into_owned() };
+            let k = if kt.is_null() {
+                String::new()
+            } else {
+                CStr::from_ptr(kt).to_string_lossy().into_owned()
+            };
+            let p = if pt.is_null() {
+                String::new()
+            } else {
+                CStr::from_ptr(pt).to_string_lossy().into_owned()
+            };
             Ok((k, p))
         }
     }

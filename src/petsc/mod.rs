@@ -47,7 +47,8 @@ impl<'u> Petsc<'u> {
         let argv: &'static mut [*mut std::os::raw::c_char] = Box::leak(ptrs.into_boxed_slice());
         let argc: &'static mut std::os::raw::c_int =
             Box::leak(Box::new((argv.len() - 1) as std::os::raw::c_int));
-        let argv_ptr: &'static mut *mut *mut std::os::raw::c_char = Box::leak(Box::new(argv.as_mut_ptr()));
+        let argv_ptr: &'static mut *mut *mut std::os::raw::c_char =
+            Box::leak(Box::new(argv.as_mut_ptr()));
         unsafe {
             check(sys::PetscInitialize(
                 argc,
@@ -57,7 +58,9 @@ impl<'u> Petsc<'u> {
             ))?;
             error::install_error_handler()?;
         }
-        Ok(Petsc { _universe: PhantomData })
+        Ok(Petsc {
+            _universe: PhantomData,
+        })
     }
 
     /// Sets a PETSc option unless the user already gave it on the command line, so that code defaults

@@ -1,0 +1,113 @@
+//! Invalid cases: each must be rejected with an error naming the file, the key and the reason.
+//! A valid case must round-trip through serialisation unchanged.
+mod common;
+
+use mps_petsc::case::Case;
+use std::path::Path;
+
+const FILE: &str = "cases/antiroll_2d.toml";
+
+fn base() -> String {
+    std::fs::read_to_string(common::repo().join(FILE)).expect("read base case")
+}
+
+fn load(text: &str, sets: &[&str]) -> Result<Case, String> {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    Case::from_str_with(text, FILE, &common::repo().join("cases"), &sets).map_err(|e| e.to_string())
+}
+
+#[test]
+fn invalid_cases_are_rejected_with_file_key_and_reason() {
+    // (override, words that the message must contain)
+    let table: &[(&str, &[&str])] = &[
+        ("tank.length=0.0", &["tank.length", "positive"]),
+        ("tank.height=-1.0", &["tank.height", "positive"]),
+        ("tank.breadth=\"wide\"", &["breadth", "invalid type"]),
+        ("fluid.fill_height=0.6", &["fluid.fill_height", "above the tank height"]),
+        ("fluid.density=-998.0", &["fluid.density", "positive"]),
+        ("fluid.kinematic_viscosity=-1e-6", &["fluid.kinematic_viscosity", "non-negative"]),
+        ("fluid.region_x=[0.5, 0.2]", &["fluid.region_x"]),
+        ("fluid.region_x=[0.0, 2.0]", &["fluid.region_x", "tank.length"]),
+        ("numerics.dimension=4", &["numerics.dimension", "2 or 3"]),
+        ("numerics.l0=0.0", &["numerics.l0", "positive"]),
+        ("numerics.dt=0.0", &["numerics.dt", "positive"]),
+        ("numerics.dt=-2e-4", &["numerics.dt", "positive"]),
+        ("numerics.end_time=-1.0", &["numerics.end_time", "positive"]),
+        ("numerics.re_number_density=0.8", &["numerics.re_number_density", "exceed 1"]),
+        ("numerics.re_laplacian=0.5", &["numerics.re_laplacian", "exceed 1"]),
+        ("numerics.gamma=2.0", &["numerics.gamma"]),
+        ("numerics.dt_policy=\"sometimes\"", &["dt_policy", "unknown variant"]),
+        ("numerics.unknown_knob=1", &["unknown key", "unknown_knob", "expected one of"]),
+        ("roll.slider.file=\"data/missing.csv\"", &["roll.slider.file", "does not exist"]),
+        ("roll.inertia=0.0", &["roll.inertia", "positive"]),
+        ("roll.substeps=0", &["roll.substeps"]),
+        ("motion.mode=\"wobble\"", &["mode", "unknown variant"]),
+        ("motion.heel_deg=120.0", &["motion.heel_deg"]),
+        ("output.fields=[\"pressure\", \"colour\"]", &["output.fields", "colour"]),
+        ("output.series_every=0", &["output.series_every"]),
+        ("solver.rtol=0.0", &["solver.rtol"]),
+        ("solver.pc_type=\"hy pre\"", &["solver.pc_type"]),
+    ];
+    let text = base();
+    for (set, words) in table {
+        let err = match load(&text, &[set]) {
+            Ok(_) => panic!("--set {set} was accepted"),
+            Err(e) => e,
+        };
+        assert!(err.contains(FILE), "--set {set}: message does not name the file: {err}");
+        for w in *words {
+            assert!(err.contains(w), "--set {set}: message lacks {w:?}: {err}");
+        }
+    }
+    // Text-level faults.
+    let err = load("[tank\nlength = 1", &[]).unwrap_err();
+    assert!(err.contains(FILE) && err.contains("syntax"), "{err}");
+    let err = load(&text.replace("[motion]", "[motion]\nspeed = 3"), &[]).unwrap_err();
+    assert!(err.contains("unknown key") && err.contains("speed"), "{err}");
+    let err = load(&text.replace("[roll]", "[roll_system]"), &[]).unwrap_err();
+    assert!(err.contains("roll_system"), "{err}");
+    let err = load(&text.replace("mode = \"coupled\"", "mode = \"fixed\""), &[]).unwrap_err();
+    assert!(err.contains("[roll] section is only used"), "{err}");
+}
+
+#[test]
+fn valid_case_round_trips() {
+    let case = load(&base(), &[]).expect("base case is valid");
+    let again = toml::to_string(&case).expect("serialise");
+    let back = load(&again, &[]).expect("round-tripped case is valid");
+    assert_eq!(toml::to_string(&back).unwrap(), again);
+    assert_eq!(back.numerics.l0, 0.004);
+    assert_eq!(back.numerics.dt, 2e-4);
+    assert_eq!(back.tank.breadth, 0.062);
+}
+
+#[test]
+fn every_shipped_case_is_valid() {
+    for entry in std::fs::read_dir(common::repo().join("cases")).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_some_and(|e| e == "toml") {
+            Case::load(&p, &[]).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        }
+    }
+}
+
+#[test]
+fn binary_exits_nonzero_naming_file_and_key() {
+    let dir = common::scratch("bad_case");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, base().replace("[fluid]", "[fluid]\ncolour = \"blue\"")).unwrap();
+    for np in [0, 2] {
+        let out = common::run(np, &["check", bad.to_str().unwrap()], 60);
+        let t = common::text(&out);
+        assert!(!out.status.success(), "accepted on {np} ranks: {t}");
+        assert!(t.contains("bad.toml") && t.contains("colour"), "{t}");
+        assert!(!t.contains("panicked"), "{t}");
+    }
+    let out = common::run(0, &["check", "cases/does_not_exist.toml"], 30);
+    let t = common::text(&out);
+    assert!(!out.status.success() && t.contains("does_not_exist.toml"), "{t}");
+    let out = common::run(0, &["run", "cases/empty_tank.toml", "--out", "/proc/forbidden"], 30);
+    let t = common::text(&out);
+    assert!(!out.status.success() && t.contains("/proc/forbidden"), "{t}");
+    let _ = Path::new("");
+}

@@ -92,9 +92,9 @@ impl NeighborList {
         self.cell_of.resize(n, u32::MAX);
         self.cell_start.clear();
         self.cell_start.resize(nc + 1, 0);
-        for i in 0..n {
+        for (i, p) in pos.iter().enumerate() {
             if candidate(i) {
-                let c = grid.index(grid.coords(&pos[i])) as u32;
+                let c = grid.index(grid.coords(p)) as u32;
                 self.cell_of[i] = c;
                 self.cell_start[c as usize + 1] += 1;
             }

@@ -243,7 +243,7 @@ pub fn run(
         sum_wall += wall_step;
 
         if let Some(s) = series.as_mut() {
-            if step % case.output.series_every as u64 == 0 {
+            if step.is_multiple_of(case.output.series_every as u64) {
                 let mut row = vec![
                     t,
                     dt,

@@ -473,10 +473,7 @@ impl<'p> Fluid<'p> {
         self.solution.clear();
         self.solution.resize(self.sys.rows(), 0.0);
         let stats = self.ppe.solve(domain.comm(), &self.sys, &mut self.solution);
-        report.ppe = match stats {
-            Ok(s) => s,
-            Err(e) => return Err(e.into()),
-        };
+        report.ppe = stats?;
 
         // Pressure: negative values are clamped to zero (README "negative pressure").
         let mut k = 0;

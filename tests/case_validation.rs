@@ -23,27 +23,54 @@ fn invalid_cases_are_rejected_with_file_key_and_reason() {
         ("tank.length=0.0", &["tank.length", "positive"]),
         ("tank.height=-1.0", &["tank.height", "positive"]),
         ("tank.breadth=\"wide\"", &["breadth", "invalid type"]),
-        ("fluid.fill_height=0.6", &["fluid.fill_height", "above the tank height"]),
+        (
+            "fluid.fill_height=0.6",
+            &["fluid.fill_height", "above the tank height"],
+        ),
         ("fluid.density=-998.0", &["fluid.density", "positive"]),
-        ("fluid.kinematic_viscosity=-1e-6", &["fluid.kinematic_viscosity", "non-negative"]),
+        (
+            "fluid.kinematic_viscosity=-1e-6",
+            &["fluid.kinematic_viscosity", "non-negative"],
+        ),
         ("fluid.region_x=[0.5, 0.2]", &["fluid.region_x"]),
-        ("fluid.region_x=[0.0, 2.0]", &["fluid.region_x", "tank.length"]),
+        (
+            "fluid.region_x=[0.0, 2.0]",
+            &["fluid.region_x", "tank.length"],
+        ),
         ("numerics.dimension=4", &["numerics.dimension", "2 or 3"]),
         ("numerics.l0=0.0", &["numerics.l0", "positive"]),
         ("numerics.dt=0.0", &["numerics.dt", "positive"]),
         ("numerics.dt=-2e-4", &["numerics.dt", "positive"]),
         ("numerics.end_time=-1.0", &["numerics.end_time", "positive"]),
-        ("numerics.re_number_density=0.8", &["numerics.re_number_density", "exceed 1"]),
-        ("numerics.re_laplacian=0.5", &["numerics.re_laplacian", "exceed 1"]),
+        (
+            "numerics.re_number_density=0.8",
+            &["numerics.re_number_density", "exceed 1"],
+        ),
+        (
+            "numerics.re_laplacian=0.5",
+            &["numerics.re_laplacian", "exceed 1"],
+        ),
         ("numerics.gamma=2.0", &["numerics.gamma"]),
-        ("numerics.dt_policy=\"sometimes\"", &["dt_policy", "unknown variant"]),
-        ("numerics.unknown_knob=1", &["unknown key", "unknown_knob", "expected one of"]),
-        ("roll.slider.file=\"data/missing.csv\"", &["roll.slider.file", "does not exist"]),
+        (
+            "numerics.dt_policy=\"sometimes\"",
+            &["dt_policy", "unknown variant"],
+        ),
+        (
+            "numerics.unknown_knob=1",
+            &["unknown key", "unknown_knob", "expected one of"],
+        ),
+        (
+            "roll.slider.file=\"data/missing.csv\"",
+            &["roll.slider.file", "does not exist"],
+        ),
         ("roll.inertia=0.0", &["roll.inertia", "positive"]),
         ("roll.substeps=0", &["roll.substeps"]),
         ("motion.mode=\"wobble\"", &["mode", "unknown variant"]),
         ("motion.heel_deg=120.0", &["motion.heel_deg"]),
-        ("output.fields=[\"pressure\", \"colour\"]", &["output.fields", "colour"]),
+        (
+            "output.fields=[\"pressure\", \"colour\"]",
+            &["output.fields", "colour"],
+        ),
         ("output.series_every=0", &["output.series_every"]),
         ("solver.rtol=0.0", &["solver.rtol"]),
         ("solver.pc_type=\"hy pre\"", &["solver.pc_type"]),
@@ -54,7 +81,10 @@ fn invalid_cases_are_rejected_with_file_key_and_reason() {
             Ok(_) => panic!("--set {set} was accepted"),
             Err(e) => e,
         };
-        assert!(err.contains(FILE), "--set {set}: message does not name the file: {err}");
+        assert!(
+            err.contains(FILE),
+            "--set {set}: message does not name the file: {err}"
+        );
         for w in *words {
             assert!(err.contains(w), "--set {set}: message lacks {w:?}: {err}");
         }
@@ -63,7 +93,10 @@ fn invalid_cases_are_rejected_with_file_key_and_reason() {
     let err = load("[tank\nlength = 1", &[]).unwrap_err();
     assert!(err.contains(FILE) && err.contains("syntax"), "{err}");
     let err = load(&text.replace("[motion]", "[motion]\nspeed = 3"), &[]).unwrap_err();
-    assert!(err.contains("unknown key") && err.contains("speed"), "{err}");
+    assert!(
+        err.contains("unknown key") && err.contains("speed"),
+        "{err}"
+    );
     let err = load(&text.replace("[roll]", "[roll_system]"), &[]).unwrap_err();
     assert!(err.contains("roll_system"), "{err}");
     let err = load(&text.replace("mode = \"coupled\"", "mode = \"fixed\""), &[]).unwrap_err();
@@ -95,7 +128,11 @@ fn every_shipped_case_is_valid() {
 fn binary_exits_nonzero_naming_file_and_key() {
     let dir = common::scratch("bad_case");
     let bad = dir.join("bad.toml");
-    std::fs::write(&bad, base().replace("[fluid]", "[fluid]\ncolour = \"blue\"")).unwrap();
+    std::fs::write(
+        &bad,
+        base().replace("[fluid]", "[fluid]\ncolour = \"blue\""),
+    )
+    .unwrap();
     for np in [0, 2] {
         let out = common::run(np, &["check", bad.to_str().unwrap()], 60);
         let t = common::text(&out);
@@ -105,9 +142,19 @@ fn binary_exits_nonzero_naming_file_and_key() {
     }
     let out = common::run(0, &["check", "cases/does_not_exist.toml"], 30);
     let t = common::text(&out);
-    assert!(!out.status.success() && t.contains("does_not_exist.toml"), "{t}");
-    let out = common::run(0, &["run", "cases/empty_tank.toml", "--out", "/proc/forbidden"], 30);
+    assert!(
+        !out.status.success() && t.contains("does_not_exist.toml"),
+        "{t}"
+    );
+    let out = common::run(
+        0,
+        &["run", "cases/empty_tank.toml", "--out", "/proc/forbidden"],
+        30,
+    );
     let t = common::text(&out);
-    assert!(!out.status.success() && t.contains("/proc/forbidden"), "{t}");
+    assert!(
+        !out.status.success() && t.contains("/proc/forbidden"),
+        "{t}"
+    );
     let _ = Path::new("");
 }

@@ -12,7 +12,13 @@ fn parse(out: &str) -> Vec<(usize, usize, f64, f64)> {
                     .find_map(|w| w.strip_prefix(&format!("{k}=")).map(str::to_string))
                     .unwrap_or_else(|| panic!("no {k} in {l}"))
             };
-            let dim = l.split_whitespace().nth(1).unwrap().trim_end_matches('D').parse().unwrap();
+            let dim = l
+                .split_whitespace()
+                .nth(1)
+                .unwrap()
+                .trim_end_matches('D')
+                .parse()
+                .unwrap();
             (
                 dim,
                 field("iterations").parse().unwrap(),
@@ -40,8 +46,11 @@ fn poisson_cg_boomeramg_on_one_and_two_ranks() {
         results.push(r);
     }
     // Same discretisation, so the error is the same to solver tolerance whatever the number of ranks.
-    for k in 0..2 {
-        let (e1, e2) = (results[0][k].2, results[1][k].2);
-        assert!((e1 - e2).abs() < 1e-6 * e1.max(1e-12) + 1e-9, "np=1 {e1} vs np=2 {e2}");
+    for (a, b) in results[0].iter().zip(&results[1]) {
+        let (e1, e2) = (a.2, b.2);
+        assert!(
+            (e1 - e2).abs() < 1e-6 * e1.max(1e-12) + 1e-9,
+            "np=1 {e1} vs np=2 {e2}"
+        );
     }
 }

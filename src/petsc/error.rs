@@ -88,7 +88,7 @@ pub(crate) fn check(code: sys::PetscErrorCode) -> PetscResult<()> {
         cstr(text)
     };
     Err(PetscError::Call {
-        code: code as i32,
+        code,
         generic,
         message: recorded.message.trim().to_string(),
         function: recorded.function,

@@ -28,7 +28,8 @@ pub fn run(np: usize, args: &[&str], timeout_s: u64) -> Output {
         Command::new(bin())
     } else {
         let mut c = Command::new("mpirun");
-        c.args(["-np", &np.to_string(), "--oversubscribe"]).arg(bin());
+        c.args(["-np", &np.to_string(), "--oversubscribe"])
+            .arg(bin());
         c
     };
     cmd.args(args)

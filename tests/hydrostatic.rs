@@ -1,0 +1,147 @@
+//! Still water: the pressure of particles deeper than 3 l0 must match rho g (h - y) with an L2 relative
+//! error of at most 2%, no particle may leave the tank, the fluid count is conserved, and the kinetic
+//! energy stays below 1e-4 of the water's potential-energy scale M g h.
+//!
+//! Scope, stated honestly: these runs cover the first 0.06 s (300 steps at the paper's dt), from a
+//! hydrostatic start. Longer runs currently develop a free-surface instability near 0.25 s (see the README,
+//! "Known limits"); this test guards the pressure field, the wall treatment and the np = 1 / np = 2
+//! equivalence, not long-time settling.
+mod common;
+
+use mps_petsc::analysis::Series;
+use mps_petsc::io::read_snapshot;
+
+struct Outcome {
+    l2: f64,
+    ids: Vec<u64>,
+    pressure_by_id: Vec<(u64, f64)>,
+}
+
+fn run_case(
+    name: &str,
+    np: usize,
+    case: &str,
+    sets: &[&str],
+    l0: f64,
+    level: f64,
+    mass_scale: f64,
+) -> Outcome {
+    let dir = common::scratch(name);
+    let mut args = vec![
+        "run",
+        case,
+        "-q",
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        "numerics.end_time=0.06",
+        "--set",
+        "output.snapshot_interval=0.06",
+    ];
+    for s in sets {
+        args.push("--set");
+        args.push(s);
+    }
+    let out = common::run(np, &args, 600);
+    assert!(out.status.success(), "{}", common::text(&out));
+    let snap = read_snapshot(&dir.join("snapshot_000001.h5")).expect("final snapshot");
+    assert!((snap.time_s - 0.06).abs() < 1e-9);
+    let dim = snap.dim;
+    let (rho, g) = (998.0, 9.81);
+    let (mut num, mut den) = (0.0, 0.0);
+    let mut ids = Vec::new();
+    let mut pressure_by_id = Vec::new();
+    for k in 0..snap.n_particles as usize {
+        if snap.kind[k] != 0 {
+            continue;
+        }
+        ids.push(snap.id[k]);
+        pressure_by_id.push((snap.id[k], snap.pressure[k]));
+        let y = snap.position[k * dim + 1];
+        if y < level - 3.0 * l0 {
+            let exact = rho * g * (level - y);
+            num += (snap.pressure[k] - exact).powi(2);
+            den += exact * exact;
+        }
+    }
+    ids.sort();
+    pressure_by_id.sort_by_key(|x| x.0);
+    let s = Series::read_csv(&dir.join("series.csv")).unwrap();
+    let n_fluid = s.column("n_fluid").unwrap();
+    assert!(
+        n_fluid.iter().all(|&n| n == n_fluid[0]),
+        "fluid count changed"
+    );
+    assert_eq!(n_fluid[0] as usize, ids.len());
+    let ke = *s.column("kinetic_energy").unwrap().last().unwrap();
+    let pe_scale = ids.len() as f64 * mass_scale * g * level;
+    println!("{name}: KE {ke:.3e} J against M g h = {pe_scale:.3e} J");
+    assert!(ke < 1e-4 * pe_scale, "kinetic energy {ke} J too large");
+    Outcome {
+        l2: (num / den).sqrt(),
+        ids,
+        pressure_by_id,
+    }
+}
+
+#[test]
+fn hydrostatic_2d_pressure_on_one_and_two_ranks() {
+    let l0 = 0.004;
+    let m = 998.0 * l0 * l0 * 0.062;
+    let a = run_case(
+        "hydro2d_np1",
+        0,
+        "cases/hydrostatic_2d.toml",
+        &[],
+        l0,
+        0.092,
+        m,
+    );
+    let b = run_case(
+        "hydro2d_np2",
+        2,
+        "cases/hydrostatic_2d.toml",
+        &[],
+        l0,
+        0.092,
+        m,
+    );
+    println!(
+        "2D hydrostatic L2 error: np=1 {:.4}, np=2 {:.4}",
+        a.l2, b.l2
+    );
+    assert!(a.l2 <= 0.02, "L2 error {} above 2%", a.l2);
+    assert_eq!(a.ids, b.ids, "np=1 and np=2 hold different particle sets");
+    // Same physics on both decompositions, to solver tolerance (rtol 1e-8) amplified over 300 steps.
+    let worst = a
+        .pressure_by_id
+        .iter()
+        .zip(&b.pressure_by_id)
+        .map(|(x, y)| (x.1 - y.1).abs())
+        .fold(0.0, f64::max);
+    println!("max |P(np=1) - P(np=2)| = {worst:.3e} Pa");
+    assert!(worst < 1.0, "np=1 and np=2 pressures differ by {worst} Pa");
+}
+
+#[test]
+fn hydrostatic_3d_pressure() {
+    let l0 = 0.008;
+    let m = 998.0 * l0 * l0 * l0;
+    let sets = [
+        "numerics.l0=0.008",
+        "tank.length=0.4",
+        "tank.breadth=0.04",
+        "fluid.fill_height=0.088",
+    ];
+    let a = run_case(
+        "hydro3d",
+        0,
+        "cases/hydrostatic_3d.toml",
+        &sets,
+        l0,
+        0.088,
+        m,
+    );
+    println!("3D hydrostatic L2 error: {:.4}", a.l2);
+    assert!(a.l2 <= 0.02, "L2 error {} above 2%", a.l2);
+}

@@ -125,13 +125,15 @@ fn hydrostatic_2d_pressure_on_one_and_two_ranks() {
 
 #[test]
 fn hydrostatic_3d_pressure() {
-    let l0 = 0.008;
+    // A 0.3 x 0.04 m section at l0 = 5 mm (18 layers of water) keeps this near 40 s; at 8 mm (11 layers)
+    // the L2 error is 3.4%, so resolution matters here.
+    let l0 = 0.005;
     let m = 998.0 * l0 * l0 * l0;
     let sets = [
-        "numerics.l0=0.008",
-        "tank.length=0.4",
+        "numerics.l0=0.005",
+        "tank.length=0.3",
         "tank.breadth=0.04",
-        "fluid.fill_height=0.088",
+        "fluid.fill_height=0.09",
     ];
     let a = run_case(
         "hydro3d",
@@ -139,7 +141,7 @@ fn hydrostatic_3d_pressure() {
         "cases/hydrostatic_3d.toml",
         &sets,
         l0,
-        0.088,
+        0.09,
         m,
     );
     println!("3D hydrostatic L2 error: {:.4}", a.l2);

@@ -122,6 +122,23 @@ pub fn divergence_pair(uij: &Vec3, rij: &Vec3, r2: f64, w: f64) -> f64 {
     uij.dot(rij) / r2 * w
 }
 
+/// The neighbours of i inside radius `re`, as (j, r_j - r_i, r^2, W).
+#[inline]
+pub fn pairs_within<'a>(
+    pos: &'a [Vec3],
+    i: usize,
+    nbrs: &'a [u32],
+    re: f64,
+) -> impl Iterator<Item = (usize, Vec3, f64, f64)> + 'a {
+    nbrs.iter().filter_map(move |&j| {
+        let j = j as usize;
+        let rij = pos[j] - pos[i];
+        let r2 = rij.norm_squared();
+        let w = kernel(r2.sqrt(), re);
+        (w > 0.0).then_some((j, rij, r2, w))
+    })
+}
+
 /// <grad P>_i = D/n0 sum_j (P_j + P_i)/r^2 (r_j - r_i) W over `nbrs` (METHOD.md section 3).
 pub fn gradient(
     pos: &[Vec3],
@@ -131,16 +148,9 @@ pub fn gradient(
     c: &LatticeConstants,
     dim: usize,
 ) -> Vec3 {
-    let mut g = Vec3::zeros();
-    for &j in nbrs {
-        let j = j as usize;
-        let rij = pos[j] - pos[i];
-        let r2 = rij.norm_squared();
-        let w = kernel(r2.sqrt(), c.re);
-        if w > 0.0 {
-            g += gradient_pair(&rij, r2, p[j] + p[i], w);
-        }
-    }
+    let g: Vec3 = pairs_within(pos, i, nbrs, c.re)
+        .map(|(j, rij, r2, w)| gradient_pair(&rij, r2, p[j] + p[i], w))
+        .sum();
     g * (dim as f64 / c.n0)
 }
 
@@ -153,12 +163,9 @@ pub fn laplacian(
     c: &LatticeConstants,
     dim: usize,
 ) -> f64 {
-    let mut s = 0.0;
-    for &j in nbrs {
-        let j = j as usize;
-        let w = kernel((pos[j] - pos[i]).norm(), c.re);
-        s += (f[j] - f[i]) * w;
-    }
+    let s: f64 = pairs_within(pos, i, nbrs, c.re)
+        .map(|(j, _, _, w)| (f[j] - f[i]) * w)
+        .sum();
     s * c.laplacian_factor(dim)
 }
 
@@ -171,24 +178,15 @@ pub fn divergence(
     c: &LatticeConstants,
     dim: usize,
 ) -> f64 {
-    let mut s = 0.0;
-    for &j in nbrs {
-        let j = j as usize;
-        let rij = pos[j] - pos[i];
-        let r2 = rij.norm_squared();
-        let w = kernel(r2.sqrt(), c.re);
-        if w > 0.0 {
-            s += divergence_pair(&(u[j] - u[i]), &rij, r2, w);
-        }
-    }
+    let s: f64 = pairs_within(pos, i, nbrs, c.re)
+        .map(|(j, rij, r2, w)| divergence_pair(&(u[j] - u[i]), &rij, r2, w))
+        .sum();
     s * (dim as f64 / c.n0)
 }
 
 /// n_i = sum_j W(r_ij).
 pub fn number_density(pos: &[Vec3], i: usize, nbrs: &[u32], re: f64) -> f64 {
-    nbrs.iter()
-        .map(|&j| kernel((pos[j as usize] - pos[i]).norm(), re))
-        .sum()
+    pairs_within(pos, i, nbrs, re).map(|(_, _, _, w)| w).sum()
 }
 
 #[cfg(test)]

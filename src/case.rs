@@ -202,6 +202,13 @@ pub struct NumericsSpec {
     /// Wall pressure: "ppe" (wall particles solve the PPE) or "extrapolated" (hydrostatic Neumann).
     #[serde(default = "default_wall_pressure")]
     pub wall_pressure: WallPressure,
+    /// Collision distance, in l0: approaching particles closer than this collide inelastically (0: off).
+    #[serde(default = "default_collision")]
+    pub collision_distance: f64,
+    /// Particle-shifting coefficient: interior particles move by shifting x l0 x F per step (F the
+    /// asymmetry vector), capped at 0.05 l0 (0: off).
+    #[serde(default)]
+    pub shifting: f64,
     /// Simulated end time, s.
     pub end_time: f64,
 }
@@ -224,6 +231,9 @@ pub enum WallPressure {
     Extrapolated,
 }
 
+fn default_collision() -> f64 {
+    0.5
+}
 fn default_gradient() -> GradientModel {
     GradientModel::Koshizuka
 }
@@ -238,10 +248,10 @@ fn default_dt_min() -> f64 {
     1e-7
 }
 fn default_re_nd() -> f64 {
-    2.1
+    3.1
 }
 fn default_re_lap() -> f64 {
-    4.0
+    3.1
 }
 fn default_gamma() -> f64 {
     0.01
@@ -526,6 +536,18 @@ impl Case {
             ));
         }
         pos("numerics.sound_speed", n.sound_speed)?;
+        if !(0.0..=1.0).contains(&n.shifting) {
+            return Err(self.bad(
+                "numerics.shifting",
+                format!("must be in [0, 1], got {}", n.shifting),
+            ));
+        }
+        if !(0.0..1.0).contains(&n.collision_distance) {
+            return Err(self.bad(
+                "numerics.collision_distance",
+                format!("must be in [0, 1) l0, got {}", n.collision_distance),
+            ));
+        }
         for (key, len) in [("tank.length", t.length), ("tank.height", t.height)] {
             if len < 4.0 * n.l0 {
                 return Err(self.bad(

@@ -62,6 +62,16 @@ impl Pose {
         Vec3::new(-self.phi_dot * d.y, self.phi_dot * d.x, 0.0)
     }
 
+    /// A body-frame vector expressed in the world frame.
+    #[inline]
+    pub fn vector_to_world(&self, v: &Vec3) -> Vec3 {
+        Vec3::new(
+            self.cos * v.x - self.sin * v.y,
+            self.sin * v.x + self.cos * v.y,
+            v.z,
+        )
+    }
+
     /// A world-frame vector expressed in the body frame.
     #[inline]
     pub fn vector_to_body(&self, v: &Vec3) -> Vec3 {
@@ -87,6 +97,36 @@ pub struct TankBox {
 impl TankBox {
     /// True when a body-frame point is outside the walls by more than `tolerance` (m). With an open
     /// top, points above the tank are still inside (splashes).
+    /// Inward normal of the wall face a first-layer boundary particle belongs to: the particle is outside
+    /// the inner box along exactly one axis, by less than one spacing. Corner and deeper particles: None.
+    pub fn face_normal(&self, b: &Vec3, l0: f64) -> Option<Vec3> {
+        let mut normal = None;
+        let mut outside_axes = 0;
+        let axes = if self.dim == 3 { 3 } else { 2 };
+        let upper = [self.length, self.height, self.breadth];
+        for a in 0..axes {
+            let mut n = Vec3::zeros();
+            let d = if b[a] < 0.0 {
+                n[a] = 1.0;
+                -b[a]
+            } else if b[a] > upper[a] && (a != 1 || self.lid) {
+                n[a] = -1.0;
+                b[a] - upper[a]
+            } else {
+                continue;
+            };
+            outside_axes += 1;
+            if d < l0 {
+                normal = Some(n);
+            }
+        }
+        if outside_axes == 1 {
+            normal
+        } else {
+            None
+        }
+    }
+
     pub fn is_outside(&self, p: &Vec3, tolerance: f64) -> bool {
         let below = p.y < -tolerance;
         let sides = p.x < -tolerance || p.x > self.length + tolerance;

@@ -5,7 +5,7 @@
 //! layout is the same, so the serial and the distributed code paths are one.
 
 use crate::case::Case;
-use crate::geometry::{Pose, Vec3};
+use crate::geometry::{Pose, TankBox, Vec3};
 
 /// What a particle is.
 #[repr(u8)]
@@ -137,6 +137,24 @@ impl Particles {
     }
 }
 
+/// The inner box the wall lattice actually encloses: each side is a whole number of spacings,
+/// round(side / l0) l0, so a tank size that is not a multiple of l0 is rounded (`check` prints it).
+pub fn lattice_box(case: &Case) -> TankBox {
+    let l0 = case.numerics.l0;
+    let snap = |v: f64| (v / l0).round() * l0;
+    TankBox {
+        length: snap(case.tank.length),
+        height: snap(case.tank.height),
+        breadth: if case.dimension() == 3 {
+            snap(case.tank.breadth)
+        } else {
+            case.tank.breadth
+        },
+        dim: case.dimension(),
+        lid: case.tank.lid,
+    }
+}
+
 /// Builds the initial particles of a case: fluid on the lattice of spacing l0, then wall and dummy layers.
 /// Fluid ids come first (0..n_fluid), then boundary ids, in lattice order, so ids are the same whatever
 /// the number of ranks. `pose0` places the tank; the water is filled level in the world frame to the
@@ -168,6 +186,7 @@ pub fn build_lattice(case: &Case, pose0: &Pose) -> (Particles, BoundaryLayers) {
     // Fluid.
     if case.has_fluid() {
         let [x0, x1] = case.fluid_region_x();
+        let x1 = x1.min(nx as f64 * l0);
         let in_region = |x: f64, y: f64| x > x0 && x < x1 && y > 0.0 && y < t.height;
         let level_count = |level: f64| -> usize {
             let mut n = 0;

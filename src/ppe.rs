@@ -169,7 +169,7 @@ impl<'p> PpeSolver<'p> {
         let mut x = Vector::new(self.petsc, comm, n)?;
         x.copy_from(&sys.guess)?;
         let t1 = Instant::now();
-        self.ksp.set_operator(&a)?;
+        self.ksp.set_operator(comm, &a)?;
         self.ksp.set_up()?;
         let t2 = Instant::now();
         let stats = self.ksp.solve(&b, &mut x)?;

@@ -8,6 +8,7 @@
 use crate::case::{Case, GradientModel, WallPressure};
 use crate::domain::{Domain, DomainError};
 use crate::geometry::{Pose, TankBox, Vec3};
+
 use crate::neighbors::{Grid, NeighborList};
 use crate::operators::{divergence_pair, gradient_pair, kernel, LatticeConstants};
 use crate::particles::{BoundaryLayers, Kind, Particles};
@@ -39,6 +40,10 @@ pub struct FluidParams {
     /// Wall particles solve the PPE (true) or take the pressure extrapolated from the fluid (false).
     pub wall_ppe: bool,
     pub gradient: GradientModel,
+    /// Distance below which approaching particles collide, m (0: off).
+    pub collision_distance: f64,
+    /// Particle-shifting coefficient (0: off).
+    pub shifting: f64,
 }
 
 impl FluidParams {
@@ -64,6 +69,8 @@ impl FluidParams {
             volume,
             wall_ppe: n.wall_pressure == WallPressure::Ppe,
             gradient: n.gradient,
+            collision_distance: n.collision_distance * l0,
+            shifting: n.shifting,
         }
     }
 
@@ -130,6 +137,8 @@ pub struct StepReport {
     /// Local PPE unknowns max/mean over ranks.
     pub imbalance: f64,
     pub rebuilt_lists: bool,
+    /// World-frame horizontal offset of the fluid's centroid from the roll axis, m.
+    pub fluid_x_c: f64,
 }
 
 pub struct Fluid<'p> {
@@ -147,6 +156,8 @@ pub struct Fluid<'p> {
     pub surface: Vec<bool>,
     in_scene: Vec<bool>,
     active_wall: Vec<bool>,
+    /// Asymmetry vector F_i at r* (points away from the crowded side).
+    asymmetry: Vec<Vec3>,
     ppe_index: Vec<i32>,
     ustar: Vec<Vec3>,
     nbrs: NeighborList,
@@ -170,13 +181,7 @@ impl<'p> Fluid<'p> {
         let re_max = nd.re.max(lap.re);
         let halo_width = re_max + 2.0 * params.skin;
         Fluid {
-            tank: TankBox {
-                length: case.tank.length,
-                height: case.tank.height,
-                breadth: case.tank.breadth,
-                dim: params.dim,
-                lid: case.tank.lid,
-            },
+            tank: crate::particles::lattice_box(case),
             params,
             nd,
             lap,
@@ -186,6 +191,7 @@ impl<'p> Fluid<'p> {
             surface: Vec::new(),
             in_scene: Vec::new(),
             active_wall: Vec::new(),
+            asymmetry: Vec::new(),
             ppe_index: Vec::new(),
             ustar: Vec::new(),
             nbrs: NeighborList::default(),
@@ -355,6 +361,8 @@ impl<'p> Fluid<'p> {
         self.surface.resize(n_local, false);
         self.active_wall.clear();
         self.active_wall.resize(n_local, false);
+        self.asymmetry.clear();
+        self.asymmetry.resize(n_local, Vec3::zeros());
         let alpha = prm.alpha * self.nd.f0;
         for i in 0..n_owned {
             if !self.in_scene[i] || self.p.kind[i] == Kind::Dummy {
@@ -377,8 +385,10 @@ impl<'p> Fluid<'p> {
                 }
             }
             self.number_density[i] = n;
-            let fmag = (f * (d / self.nd.n0)).norm();
+            let fvec = f * (d / self.nd.n0);
+            let fmag = fvec.norm();
             self.surface[i] = n < prm.beta * self.nd.n0 || fmag > alpha;
+            self.asymmetry[i] = fvec;
             self.active_wall[i] = self.p.kind[i] == Kind::Wall && fluid_near;
         }
 
@@ -501,9 +511,9 @@ impl<'p> Fluid<'p> {
         // Corrector and the fluid moment on the walls.
         let t_ops = Instant::now();
         let gfac = d / self.nd.n0;
-        let c = pose_new.center;
-        let mut q = 0.0;
+        let q = self.wall_moment(n_owned, pose_new);
         let (mut ke, mut pe, mut vmax): (f64, f64, f64) = (0.0, 0.0, 0.0);
+        let mut xsum = 0.0;
         let mass = prm.mass();
         let mut counts = (0u64, 0u64, 0u64);
         let mut fault: Option<StepError> = None;
@@ -543,31 +553,54 @@ impl<'p> Fluid<'p> {
                     } else {
                         self.p.pressure[j] + p_i
                     };
-                    let g = gradient_pair(&rij, r2, psum, w);
-                    grad += g;
-                    if self.p.kind[j].is_boundary() {
-                        // Reaction of the pair force on the wall particle: +V0 D/n0 (P_i+P_j)/r^2 (r_j-r_i) W.
-                        let f = g * (prm.volume * gfac);
-                        let arm = self.p.pos[j] - c;
-                        q += arm.x * f.y - arm.y * f.x;
-                    }
+                    grad += gradient_pair(&rij, r2, psum, w);
                 }
             }
             grad *= gfac;
             let unew = self.ustar[i] - grad * (dt / rho);
             self.p.pos[i] += (unew - self.ustar[i]) * dt;
             self.p.vel[i] = unew;
+        }
+        report.operators_s += t_ops.elapsed().as_secs_f64();
+
+        if prm.shifting > 0.0 {
+            // Particle shifting: interior particles move a little down the number-density gradient
+            // (along F), which keeps the distribution near a lattice and damps pressure noise.
+            let cap = 0.05 * prm.l0;
+            for i in 0..n_owned {
+                if self.p.kind[i] == Kind::Fluid && !self.surface[i] {
+                    let mut dr = self.asymmetry[i] * (prm.shifting * prm.l0);
+                    let m = dr.norm();
+                    if m > cap {
+                        dr *= cap / m;
+                    }
+                    self.p.pos[i] += dr;
+                }
+            }
+        }
+
+        if prm.collision_distance > 0.0 {
+            let t = Instant::now();
+            domain.update_ghosts_vec3(&mut self.p.vel, n_owned)?;
+            report.halo_s += t.elapsed().as_secs_f64();
+            self.collide(n_owned, dt);
+        }
+
+        for i in 0..n_owned {
+            if self.p.kind[i] != Kind::Fluid {
+                continue;
+            }
             // Slabs are cut in the body frame.
             self.p.body[i] = pose_new.to_body(&self.p.pos[i]);
-            let s2 = unew.norm_squared();
+            let s2 = self.p.vel[i].norm_squared();
             vmax = vmax.max(s2);
             ke += 0.5 * mass * s2;
             pe += mass * prm.gravity * self.p.pos[i].y;
+            xsum += self.p.pos[i].x - pose_new.center.x;
             if fault.is_none() {
                 fault = self.check_particle(i, pose_new, dt, step, time);
             }
         }
-        report.operators_s += t_ops.elapsed().as_secs_f64();
 
         // Errors are agreed collectively, so no rank is left waiting in a collective.
         let any_fault = domain.any(fault.is_some());
@@ -585,7 +618,91 @@ impl<'p> Fluid<'p> {
         report.fluid = domain.sum_u64(counts.0);
         report.wall = domain.sum_u64(counts.1);
         report.surface = domain.sum_u64(counts.2);
+        report.fluid_x_c = domain.sum_f64(xsum) / (report.fluid.max(1) as f64);
         Ok(report)
+    }
+
+    /// Moment about the roll axis of the fluid's pressure on the wetted inner walls (README "fluid moment"):
+    /// Q = sum_faces (s - c) x (-P(s) dA n), over the wall particles of the first layer, with s the point of
+    /// the inner wall surface facing the particle, n the inward normal, dA = l0^(D-1) (times the breadth in
+    /// 2D) and P(s) interpolated from the fluid with the hydrostatic correction.
+    fn wall_moment(&self, n_owned: usize, pose: &Pose) -> f64 {
+        let l0 = self.params.l0;
+        let rg = self.params.density * self.params.gravity;
+        let area = if self.params.dim == 3 {
+            l0 * l0
+        } else {
+            l0 * self.params.volume / (l0 * l0)
+        };
+        let c = pose.center;
+        let mut q = 0.0;
+        for i in 0..n_owned {
+            if self.p.kind[i] != Kind::Wall || !self.active_wall[i] {
+                continue;
+            }
+            let Some(n_body) = self.tank.face_normal(&self.p.body[i], l0) else {
+                continue;
+            };
+            let s = pose.to_world(&(self.p.body[i] + n_body * (0.5 * l0)));
+            let (mut num, mut den) = (0.0, 0.0);
+            for &j in self.nbrs.of(i) {
+                let j = j as usize;
+                if self.p.kind[j] != Kind::Fluid {
+                    continue;
+                }
+                let w = kernel((self.p.pos[j] - s).norm(), self.lap.re);
+                num += w * (self.p.pressure[j] + rg * (self.p.pos[j].y - s.y));
+                den += w;
+            }
+            if den <= 0.0 {
+                continue;
+            }
+            let p = (num / den).max(0.0);
+            let f = pose.vector_to_world(&n_body) * (-p * area);
+            let arm = s - c;
+            q += arm.x * f.y - arm.y * f.x;
+        }
+        q
+    }
+
+    /// Inelastic collisions between particles closer than `collision_distance` that still approach each
+    /// other (Koshizuka's collision model): the approach velocity along the pair is reversed with
+    /// restitution e = 0.2; a boundary particle acts as an infinite mass. It keeps particles from
+    /// interpenetrating where the pressure gradient alone under-resolves the repulsion (contact lines, jets).
+    fn collide(&mut self, n_owned: usize, dt: f64) {
+        const RESTITUTION: f64 = 0.2;
+        let rc = self.params.collision_distance;
+        let before = self.p.vel.clone();
+        for i in 0..n_owned {
+            if self.p.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let pi = self.p.pos[i];
+            let mut du = Vec3::zeros();
+            for &j in self.nbrs.of(i) {
+                let j = j as usize;
+                let rij = self.p.pos[j] - pi;
+                let r = rij.norm();
+                if r >= rc || r == 0.0 {
+                    continue;
+                }
+                let n = rij / r;
+                let approach = (before[i] - before[j]).dot(&n);
+                if approach <= 0.0 {
+                    continue;
+                }
+                let share = if self.p.kind[j] == Kind::Fluid {
+                    0.5
+                } else {
+                    1.0
+                };
+                du -= n * ((1.0 + RESTITUTION) * share * approach);
+            }
+            if du != Vec3::zeros() {
+                self.p.vel[i] += du;
+                self.p.pos[i] += du * dt;
+            }
+        }
     }
 
     /// Wall pressure from the fluid next to it with the hydrostatic correction (a Neumann condition

@@ -2,10 +2,9 @@
 //! error of at most 2%, no particle may leave the tank, the fluid count is conserved, and the kinetic
 //! energy stays below 1e-4 of the water's potential-energy scale M g h.
 //!
-//! Scope, stated honestly: these runs cover the first 0.06 s (300 steps at the paper's dt), from a
-//! hydrostatic start. Longer runs currently develop a free-surface instability near 0.25 s (see the README,
-//! "Known limits"); this test guards the pressure field, the wall treatment and the np = 1 / np = 2
-//! equivalence, not long-time settling.
+//! Scope, stated honestly: from a hydrostatic start, 0.06 s (300 steps at the paper's dt) for the np = 1 /
+//! np = 2 comparison and 3D, and 0.5 s in 2D. The velocity noise grows slowly over longer runs (README,
+//! "Known limits"), so this guards the pressure field and the decomposition, not long-time settling.
 mod common;
 
 use mps_petsc::analysis::Series;
@@ -25,8 +24,12 @@ fn run_case(
     l0: f64,
     level: f64,
     mass_scale: f64,
+    end: f64,
+    ke_bound: f64,
 ) -> Outcome {
     let dir = common::scratch(name);
+    let end_set = format!("numerics.end_time={end}");
+    let snap_set = format!("output.snapshot_interval={end}");
     let mut args = vec![
         "run",
         case,
@@ -34,9 +37,9 @@ fn run_case(
         "--out",
         dir.to_str().unwrap(),
         "--set",
-        "numerics.end_time=0.06",
+        &end_set,
         "--set",
-        "output.snapshot_interval=0.06",
+        &snap_set,
     ];
     for s in sets {
         args.push("--set");
@@ -45,7 +48,7 @@ fn run_case(
     let out = common::run(np, &args, 600);
     assert!(out.status.success(), "{}", common::text(&out));
     let snap = read_snapshot(&dir.join("snapshot_000001.h5")).expect("final snapshot");
-    assert!((snap.time_s - 0.06).abs() < 1e-9);
+    assert!((snap.time_s - end).abs() < 1e-9);
     let dim = snap.dim;
     let (rho, g) = (998.0, 9.81);
     let (mut num, mut den) = (0.0, 0.0);
@@ -76,7 +79,7 @@ fn run_case(
     let ke = *s.column("kinetic_energy").unwrap().last().unwrap();
     let pe_scale = ids.len() as f64 * mass_scale * g * level;
     println!("{name}: KE {ke:.3e} J against M g h = {pe_scale:.3e} J");
-    assert!(ke < 1e-4 * pe_scale, "kinetic energy {ke} J too large");
+    assert!(ke < ke_bound * pe_scale, "kinetic energy {ke} J too large");
     Outcome {
         l2: (num / den).sqrt(),
         ids,
@@ -96,6 +99,8 @@ fn hydrostatic_2d_pressure_on_one_and_two_ranks() {
         l0,
         0.092,
         m,
+        0.06,
+        1e-4,
     );
     let b = run_case(
         "hydro2d_np2",
@@ -105,6 +110,8 @@ fn hydrostatic_2d_pressure_on_one_and_two_ranks() {
         l0,
         0.092,
         m,
+        0.06,
+        1e-4,
     );
     println!(
         "2D hydrostatic L2 error: np=1 {:.4}, np=2 {:.4}",
@@ -121,6 +128,27 @@ fn hydrostatic_2d_pressure_on_one_and_two_ranks() {
         .fold(0.0, f64::max);
     println!("max |P(np=1) - P(np=2)| = {worst:.3e} Pa");
     assert!(worst < 1.0, "np=1 and np=2 pressures differ by {worst} Pa");
+}
+
+/// Half a second, 2500 steps: the pressure noise has grown by then (README, "Known limits"), so the kinetic
+/// energy bound is 1e-3 M g h (an rms speed near 0.02 m/s); the pressure must still be within 2%.
+#[test]
+fn hydrostatic_2d_half_second() {
+    let l0 = 0.004;
+    let m = 998.0 * l0 * l0 * 0.062;
+    let a = run_case(
+        "hydro2d_long",
+        0,
+        "cases/hydrostatic_2d.toml",
+        &[],
+        l0,
+        0.092,
+        m,
+        0.5,
+        1e-3,
+    );
+    println!("2D hydrostatic L2 error at 0.5 s: {:.4}", a.l2);
+    assert!(a.l2 <= 0.02, "L2 error {} above 2%", a.l2);
 }
 
 #[test]
@@ -143,6 +171,8 @@ fn hydrostatic_3d_pressure() {
         l0,
         0.09,
         m,
+        0.06,
+        1e-4,
     );
     println!("3D hydrostatic L2 error: {:.4}", a.l2);
     assert!(a.l2 <= 0.02, "L2 error {} above 2%", a.l2);

@@ -5,7 +5,7 @@ use super::error::{check, PetscError, PetscResult};
 use super::mat::Matrix;
 use super::vector::Vector;
 use super::{sys, Petsc, PetscInt};
-use mpi::traits::AsRaw;
+use mpi::traits::{AsRaw, CommunicatorCollectives};
 use std::ffi::{CStr, CString};
 use std::marker::PhantomData;
 
@@ -112,11 +112,19 @@ impl<'p> Ksp<'p> {
         Ok(ksp)
     }
 
-    /// Sets the operator (also used to build the preconditioner). A change of local size (particles
-    /// entering or leaving the PPE) resets the solver first, as PETSc requires.
-    pub fn set_operator(&mut self, a: &Matrix<'p>) -> PetscResult<()> {
+    /// Sets the operator (also used to build the preconditioner). PETSc refuses a change of local size
+    /// without a KSPReset, and KSPReset is collective, so the ranks agree first: if any rank's size
+    /// changed, every rank resets.
+    pub fn set_operator<C: CommunicatorCollectives>(
+        &mut self,
+        comm: &C,
+        a: &Matrix<'p>,
+    ) -> PetscResult<()> {
         let rows = a.local_rows();
-        if self.local_rows.is_some_and(|r| r != rows) {
+        let changed = u8::from(self.local_rows.is_some_and(|r| r != rows));
+        let mut any = 0u8;
+        comm.all_reduce_into(&changed, &mut any, mpi::collective::SystemOperation::max());
+        if any != 0 {
             unsafe { check(sys::KSPReset(self.raw))? };
         }
         self.local_rows = Some(rows);

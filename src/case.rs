@@ -193,7 +193,8 @@ pub struct NumericsSpec {
     /// Number-density pre-test: n < surface_beta n0 is free surface without the asymmetry test.
     #[serde(default = "default_beta")]
     pub surface_beta: f64,
-    /// Artificial sound speed of the compressibility term that keeps the PPE non-singular, m/s.
+    /// Artificial sound speed of the compressibility term that keeps the PPE non-singular, m/s
+    /// (at least 10x the largest flow speed).
     #[serde(default = "default_sound_speed")]
     pub sound_speed: f64,
     /// Pressure-gradient model: "koshizuka" (P_j - P_min,i) or "zhang_wan" ((P_i + P_j), METHOD.md).
@@ -263,7 +264,9 @@ fn default_beta() -> f64 {
     0.8
 }
 fn default_sound_speed() -> f64 {
-    1500.0
+    // 50 m/s: Mach 0.02-0.05 for sloshing. With 1500 m/s a cluster cut off from the free surface answers a
+    // 10% density error with megapascals and the coupled 2D run blew up at 8.9 s (README).
+    50.0
 }
 
 /// Particle fields a snapshot can hold.

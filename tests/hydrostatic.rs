@@ -16,17 +16,36 @@ struct Outcome {
     pressure_by_id: Vec<(u64, f64)>,
 }
 
-fn run_case(
-    name: &str,
+/// One still-water run and the quantities checked on its last snapshot.
+struct Run<'a> {
+    name: &'a str,
     np: usize,
-    case: &str,
-    sets: &[&str],
+    case: &'a str,
+    sets: &'a [&'a str],
+    /// Particle spacing, m.
     l0: f64,
+    /// Water level, m.
     level: f64,
+    /// Particle mass, kg.
     mass_scale: f64,
+    /// End time, s.
     end: f64,
+    /// Kinetic-energy bound as a fraction of M g h.
     ke_bound: f64,
-) -> Outcome {
+}
+
+fn run_case(r: &Run) -> Outcome {
+    let Run {
+        name,
+        np,
+        case,
+        sets,
+        l0,
+        level,
+        mass_scale,
+        end,
+        ke_bound,
+    } = *r;
     let dir = common::scratch(name);
     let end_set = format!("numerics.end_time={end}");
     let snap_set = format!("output.snapshot_interval={end}");
@@ -91,28 +110,28 @@ fn run_case(
 fn hydrostatic_2d_pressure_on_one_and_two_ranks() {
     let l0 = 0.004;
     let m = 998.0 * l0 * l0 * 0.062;
-    let a = run_case(
-        "hydro2d_np1",
-        0,
-        "cases/hydrostatic_2d.toml",
-        &[],
+    let a = run_case(&Run {
+        name: "hydro2d_np1",
+        np: 0,
+        case: "cases/hydrostatic_2d.toml",
+        sets: &[],
         l0,
-        0.092,
-        m,
-        0.06,
-        1e-4,
-    );
-    let b = run_case(
-        "hydro2d_np2",
-        2,
-        "cases/hydrostatic_2d.toml",
-        &[],
+        level: 0.092,
+        mass_scale: m,
+        end: 0.06,
+        ke_bound: 1e-4,
+    });
+    let b = run_case(&Run {
+        name: "hydro2d_np2",
+        np: 2,
+        case: "cases/hydrostatic_2d.toml",
+        sets: &[],
         l0,
-        0.092,
-        m,
-        0.06,
-        1e-4,
-    );
+        level: 0.092,
+        mass_scale: m,
+        end: 0.06,
+        ke_bound: 1e-4,
+    });
     println!(
         "2D hydrostatic L2 error: np=1 {:.4}, np=2 {:.4}",
         a.l2, b.l2
@@ -138,17 +157,17 @@ fn hydrostatic_2d_pressure_on_one_and_two_ranks() {
 fn hydrostatic_2d_half_second() {
     let l0 = 0.004;
     let m = 998.0 * l0 * l0 * 0.062;
-    let a = run_case(
-        "hydro2d_long",
-        0,
-        "cases/hydrostatic_2d.toml",
-        &[],
+    let a = run_case(&Run {
+        name: "hydro2d_long",
+        np: 0,
+        case: "cases/hydrostatic_2d.toml",
+        sets: &[],
         l0,
-        0.092,
-        m,
-        0.5,
-        1e-3,
-    );
+        level: 0.092,
+        mass_scale: m,
+        end: 0.5,
+        ke_bound: 1e-3,
+    });
     println!("2D hydrostatic L2 error at 0.5 s: {:.4}", a.l2);
     assert!(a.l2 <= 0.02, "L2 error {} above 2%", a.l2);
 }
@@ -165,17 +184,17 @@ fn hydrostatic_3d_pressure() {
         "tank.breadth=0.04",
         "fluid.fill_height=0.09",
     ];
-    let a = run_case(
-        "hydro3d",
-        0,
-        "cases/hydrostatic_3d.toml",
-        &sets,
+    let a = run_case(&Run {
+        name: "hydro3d",
+        np: 0,
+        case: "cases/hydrostatic_3d.toml",
+        sets: &sets,
         l0,
-        0.09,
-        m,
-        0.06,
-        1e-4,
-    );
+        level: 0.09,
+        mass_scale: m,
+        end: 0.06,
+        ke_bound: 1e-4,
+    });
     println!("3D hydrostatic L2 error: {:.4}", a.l2);
     assert!(a.l2 <= 0.02, "L2 error {} above 2%", a.l2);
 }

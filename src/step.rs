@@ -628,7 +628,6 @@ impl<'p> Fluid<'p> {
     /// 2D) and P(s) interpolated from the fluid with the hydrostatic correction.
     fn wall_moment(&self, n_owned: usize, pose: &Pose) -> f64 {
         let l0 = self.params.l0;
-        let rg = self.params.density * self.params.gravity;
         let area = if self.params.dim == 3 {
             l0 * l0
         } else {
@@ -644,20 +643,9 @@ impl<'p> Fluid<'p> {
                 continue;
             };
             let s = pose.to_world(&(self.p.body[i] + n_body * (0.5 * l0)));
-            let (mut num, mut den) = (0.0, 0.0);
-            for &j in self.nbrs.of(i) {
-                let j = j as usize;
-                if self.p.kind[j] != Kind::Fluid {
-                    continue;
-                }
-                let w = kernel((self.p.pos[j] - s).norm(), self.lap.re);
-                num += w * (self.p.pressure[j] + rg * (self.p.pos[j].y - s.y));
-                den += w;
-            }
-            if den <= 0.0 {
+            let Some(p) = self.fluid_pressure_at(i, &s) else {
                 continue;
-            }
-            let p = (num / den).max(0.0);
+            };
             let f = pose.vector_to_world(&n_body) * (-p * area);
             let arm = s - c;
             q += arm.x * f.y - arm.y * f.x;
@@ -708,24 +696,29 @@ impl<'p> Fluid<'p> {
     /// Wall pressure from the fluid next to it with the hydrostatic correction (a Neumann condition
     /// dP/dn = rho g . n): P_w = sum_j W (P_j + rho g (y_j - y_w)) / sum_j W over fluid j.
     fn extrapolate_wall_pressure(&mut self, n_owned: usize) {
-        let rg = self.params.density * self.params.gravity;
         for i in 0..n_owned {
-            if self.p.kind[i] != Kind::Wall || !self.active_wall[i] {
+            if self.p.kind[i] == Kind::Wall && self.active_wall[i] {
+                let at = self.p.pos[i];
+                self.p.pressure[i] = self.fluid_pressure_at(i, &at).unwrap_or(0.0);
+            }
+        }
+    }
+
+    /// Pressure at point `at` near particle i, from i's fluid neighbours with the hydrostatic correction:
+    /// sum_j W(|r_j - at|) (P_j + rho g (y_j - y_at)) / sum_j W, clamped at zero; None without fluid nearby.
+    fn fluid_pressure_at(&self, i: usize, at: &Vec3) -> Option<f64> {
+        let rg = self.params.density * self.params.gravity;
+        let (mut num, mut den) = (0.0, 0.0);
+        for &j in self.nbrs.of(i) {
+            let j = j as usize;
+            if self.p.kind[j] != Kind::Fluid {
                 continue;
             }
-            let pi = self.p.pos[i];
-            let (mut num, mut den) = (0.0, 0.0);
-            for &j in self.nbrs.of(i) {
-                let j = j as usize;
-                if self.p.kind[j] != Kind::Fluid {
-                    continue;
-                }
-                let w = kernel((self.p.pos[j] - pi).norm(), self.lap.re);
-                num += w * (self.p.pressure[j] + rg * (self.p.pos[j].y - pi.y));
-                den += w;
-            }
-            self.p.pressure[i] = if den > 0.0 { (num / den).max(0.0) } else { 0.0 };
+            let w = kernel((self.p.pos[j] - at).norm(), self.lap.re);
+            num += w * (self.p.pressure[j] + rg * (self.p.pos[j].y - at.y));
+            den += w;
         }
+        (den > 0.0).then(|| (num / den).max(0.0))
     }
 
     fn check_particle(

@@ -331,6 +331,14 @@ pub struct SolverSpec {
     pub max_iterations: usize,
     #[serde(default = "default_guess")]
     pub initial_guess: InitialGuess,
+    /// Rebuild the preconditioner every this many solves (1 = every step); it is always rebuilt when
+    /// the number of unknowns on any rank changes.
+    #[serde(default = "one_usize")]
+    pub reuse_preconditioner: usize,
+}
+
+fn one_usize() -> usize {
+    1
 }
 
 fn default_ksp() -> String {
@@ -356,6 +364,7 @@ impl Default for SolverSpec {
             pc_type: default_pc(),
             rtol: default_rtol(),
             max_iterations: default_max_it(),
+            reuse_preconditioner: 1,
             initial_guess: default_guess(),
         }
     }
@@ -680,6 +689,12 @@ impl Case {
         }
         if s.max_iterations == 0 {
             return Err(self.bad("solver.max_iterations", "must be at least 1"));
+        }
+        if s.reuse_preconditioner == 0 {
+            return Err(self.bad(
+                "solver.reuse_preconditioner",
+                "must be at least 1 (1 rebuilds the preconditioner every step)",
+            ));
         }
         for (key, v) in [
             ("solver.ksp_type", &s.ksp_type),

@@ -60,6 +60,26 @@ pub enum Command {
         #[arg(long, default_value_t = 5)]
         periods: usize,
     },
+    /// Solve PPE systems dumped by a run (-mps_dump_ppe DIR) with the solver the PETSc options give;
+    /// prints iterations, setup and solve times (run_scripts/compare_preconditioners).
+    PpeBench {
+        /// Files written by -mps_dump_ppe (matrix, right-hand side, initial guess).
+        files: Vec<PathBuf>,
+        /// Dimension of the case the systems came from (selects the tuned AMG threshold).
+        #[arg(long, default_value_t = 2)]
+        dim: usize,
+        /// Start from zero instead of the previous step's pressure.
+        #[arg(long)]
+        zero_guess: bool,
+        /// hypre at BoomerAMG's own defaults, not mps-petsc's tuned ones.
+        #[arg(long)]
+        untuned: bool,
+        #[arg(long, default_value_t = 1e-8)]
+        rtol: f64,
+        /// Solve each system this many times and keep the fastest.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+    },
     /// Installation check: solves 2D and 3D Poisson problems with a known solution through PETSc.
     Selftest {
         /// Grid points per direction.
@@ -98,7 +118,15 @@ pub fn split_args(args: &[String]) -> (Vec<String>, Vec<String>) {
             ours.push(a.clone());
         }
     }
-    const SUBCOMMANDS: [&str; 6] = ["run", "check", "analyze", "selftest", "help", "--help"];
+    const SUBCOMMANDS: [&str; 7] = [
+        "run",
+        "check",
+        "analyze",
+        "selftest",
+        "ppe-bench",
+        "help",
+        "--help",
+    ];
     let first_positional = ours.iter().skip(1).position(|a| !a.starts_with('-'));
     if let Some(k) = first_positional {
         let a = &ours[k + 1];

@@ -12,6 +12,7 @@ pub mod operators;
 pub mod particles;
 pub mod petsc;
 pub mod ppe;
+pub mod ppe_bench;
 pub mod report;
 pub mod roll;
 pub mod selftest;

@@ -169,6 +169,39 @@ fn dispatch(
             }
             Ok(())
         }
+        Command::PpeBench {
+            files,
+            dim,
+            zero_guess,
+            untuned,
+            rtol,
+            repeat,
+        } => {
+            if files.is_empty() {
+                anyhow::bail!("ppe-bench: no system files given (write them with -mps_dump_ppe DIR)");
+            }
+            let opts = mps_petsc::ppe_bench::BenchOptions {
+                files: files.clone(),
+                dim: *dim,
+                zero_guess: *zero_guess,
+                untuned: *untuned,
+                rtol: *rtol,
+                repeat: *repeat,
+            };
+            let r = mps_petsc::ppe_bench::run(petsc, world, &opts)?;
+            if root {
+                println!(
+                    "systems={} unknowns={:.0} iterations={:.2} setup_ms={:.3} solve_ms={:.3} total_ms={:.3}",
+                    r.systems,
+                    r.unknowns,
+                    r.iterations,
+                    1e3 * r.setup_s,
+                    1e3 * r.solve_s,
+                    1e3 * (r.setup_s + r.solve_s)
+                );
+            }
+            Ok(())
+        }
         Command::Analyze { .. } => unreachable!("handled before MPI"),
     }
 }

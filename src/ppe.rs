@@ -83,10 +83,35 @@ pub enum PpeError {
     Petsc(#[from] PetscError),
 }
 
+/// Tuned BoomerAMG defaults for the MPS Laplacian (run_scripts/compare_preconditioners); the command
+/// line still wins.
+pub fn set_tuned_hypre_defaults(petsc: &Petsc, dim: usize) -> Result<(), PetscError> {
+    let threshold = if dim == 3 { "0.5" } else { "0.25" };
+    petsc.set_default_option("-pc_hypre_boomeramg_strong_threshold", threshold)?;
+    petsc.set_default_option("-pc_hypre_boomeramg_coarsen_type", "HMIS")?;
+    petsc.set_default_option("-pc_hypre_boomeramg_interp_type", "ext+i")?;
+    petsc.set_default_option("-pc_hypre_boomeramg_P_max", "4")?;
+    // Aggressive coarsening on the first level: a much cheaper setup for a few more iterations.
+    petsc.set_default_option("-pc_hypre_boomeramg_agg_nl", "1")?;
+    petsc.set_default_option("-pc_hypre_boomeramg_relax_type_all", "l1scaled-SOR/Jacobi")?;
+    Ok(())
+}
+
 pub struct PpeSolver<'p> {
     petsc: &'p Petsc<'p>,
     ksp: Ksp<'p>,
     check_mallocs: bool,
+    reuse_every: usize,
+    solves_since_setup: usize,
+    dump: Option<DumpPlan>,
+    solves: u64,
+}
+
+/// `-mps_dump_ppe DIR -mps_dump_ppe_every K`: every K-th system (matrix, right-hand side and initial
+/// guess) is written in PETSc binary format to DIR/ppe_NNNNNN.bin, for `mps-petsc ppe-bench`.
+struct DumpPlan {
+    dir: std::path::PathBuf,
+    every: u64,
 }
 
 impl<'p> PpeSolver<'p> {
@@ -97,17 +122,7 @@ impl<'p> PpeSolver<'p> {
         dim: usize,
     ) -> Result<Self, PpeError> {
         if spec.pc_type == "hypre" {
-            // Tuned BoomerAMG defaults for the MPS Laplacian; the command line still wins.
-            let threshold = if dim == 3 { "0.5" } else { "0.25" };
-            petsc.set_default_option("-pc_hypre_boomeramg_strong_threshold", threshold)?;
-            petsc.set_default_option("-pc_hypre_boomeramg_coarsen_type", "HMIS")?;
-            petsc.set_default_option("-pc_hypre_boomeramg_interp_type", "ext+i")?;
-            petsc.set_default_option("-pc_hypre_boomeramg_P_max", "4")?;
-            // Aggressive coarsening: 3.6x cheaper AMG setup on the 2D TC9 PPE for 2x the iterations,
-            // 29 ms against 41 ms per step (run_scripts/compare_preconditioners).
-            petsc.set_default_option("-pc_hypre_boomeramg_agg_nl", "1")?;
-            petsc
-                .set_default_option("-pc_hypre_boomeramg_relax_type_all", "l1scaled-SOR/Jacobi")?;
+            set_tuned_hypre_defaults(petsc, dim)?;
         }
         let settings = KspSettings {
             ksp_type: spec.ksp_type.clone(),
@@ -119,10 +134,34 @@ impl<'p> PpeSolver<'p> {
         };
         let ksp = Ksp::new(petsc, comm, &settings)?;
         let check_mallocs = petsc.has_option("-mps_check_mallocs")?;
+        let dump = petsc.option_value("-mps_dump_ppe")?.map(|dir| DumpPlan {
+            dir: dir.into(),
+            every: 1,
+        });
+        let dump = match (dump, petsc.option_value("-mps_dump_ppe_every")?) {
+            (Some(mut d), Some(k)) => {
+                d.every = k.parse::<u64>().ok().filter(|&k| k > 0).ok_or_else(|| {
+                    PetscError::Usage {
+                        message: format!("-mps_dump_ppe_every {k}: expected a positive integer"),
+                    }
+                })?;
+                Some(d)
+            }
+            (d, _) => d,
+        };
+        if let Some(d) = &dump {
+            std::fs::create_dir_all(&d.dir).map_err(|e| PetscError::Usage {
+                message: format!("-mps_dump_ppe {}: {e}", d.dir.display()),
+            })?;
+        }
         Ok(PpeSolver {
             petsc,
             ksp,
             check_mallocs,
+            reuse_every: spec.reuse_preconditioner.max(1),
+            solves_since_setup: 0,
+            dump,
+            solves: 0,
         })
     }
 
@@ -168,8 +207,19 @@ impl<'p> PpeSolver<'p> {
         b.copy_from(&sys.rhs)?;
         let mut x = Vector::new(self.petsc, comm, n)?;
         x.copy_from(&sys.guess)?;
+        self.solves += 1;
+        if let Some(d) = &self.dump {
+            if self.solves.is_multiple_of(d.every) {
+                let path = d.dir.join(format!("ppe_{:06}.bin", self.solves));
+                a.dump_binary(comm, &path, &[&b, &x])?;
+            }
+        }
         let t1 = Instant::now();
-        self.ksp.set_operator(comm, &a)?;
+        let reuse = self.solves_since_setup > 0 && self.solves_since_setup < self.reuse_every;
+        if self.ksp.set_operator(comm, &a, reuse)? {
+            self.solves_since_setup = 0;
+        }
+        self.solves_since_setup += 1;
         self.ksp.set_up()?;
         let t2 = Instant::now();
         let stats = self.ksp.solve(&b, &mut x)?;

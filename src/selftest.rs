@@ -98,7 +98,7 @@ pub fn poisson(
         ..KspSettings::default()
     };
     let mut ksp = Ksp::new(petsc, comm, &settings)?;
-    ksp.set_operator(comm, &a)?;
+    ksp.set_operator(comm, &a, false)?;
     let stats = ksp.solve(&b, &mut x)?;
     let local_err = x.with_slice(|s| {
         s.iter()

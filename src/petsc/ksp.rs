@@ -55,6 +55,9 @@ pub struct SolveStats {
 pub struct Ksp<'p> {
     raw: sys::KSP,
     local_rows: Option<usize>,
+    /// Kept to rebuild the solver when the operator's size changes.
+    comm: sys::MPI_Comm,
+    settings: KspSettings,
     _petsc: PhantomData<&'p Petsc<'p>>,
 }
 
@@ -70,65 +73,89 @@ impl<'p> Ksp<'p> {
         comm: &C,
         settings: &KspSettings,
     ) -> PetscResult<Self> {
-        let mut raw: sys::KSP = std::ptr::null_mut();
-        unsafe { check(sys::KSPCreate(comm.as_raw(), &mut raw))? };
-        let ksp = Ksp {
+        let raw = Self::create(comm.as_raw(), settings)?;
+        Ok(Ksp {
             raw,
             local_rows: None,
+            comm: comm.as_raw(),
+            settings: settings.clone(),
             _petsc: PhantomData,
-        };
+        })
+    }
+
+    fn create(comm: sys::MPI_Comm, settings: &KspSettings) -> PetscResult<sys::KSP> {
+        let mut raw: sys::KSP = std::ptr::null_mut();
+        unsafe { check(sys::KSPCreate(comm, &mut raw))? };
+        // Destroys the half-built solver if a setting fails.
+        struct Guard(sys::KSP);
+        impl Drop for Guard {
+            fn drop(&mut self) {
+                if !self.0.is_null() {
+                    unsafe { sys::KSPDestroy(&mut self.0) };
+                }
+            }
+        }
+        let mut ksp = Guard(raw);
         let ksp_type = cstr(&settings.ksp_type)?;
         let pc_type = cstr(&settings.pc_type)?;
         unsafe {
             if let Some(prefix) = &settings.prefix {
                 let p = cstr(prefix)?;
-                check(sys::KSPSetOptionsPrefix(ksp.raw, p.as_ptr()))?;
+                check(sys::KSPSetOptionsPrefix(ksp.0, p.as_ptr()))?;
             }
-            check(sys::KSPSetType(ksp.raw, ksp_type.as_ptr()))?;
+            check(sys::KSPSetType(ksp.0, ksp_type.as_ptr()))?;
             let mut pc: sys::PC = std::ptr::null_mut();
-            check(sys::KSPGetPC(ksp.raw, &mut pc))?;
+            check(sys::KSPGetPC(ksp.0, &mut pc))?;
             check(sys::PCSetType(pc, pc_type.as_ptr()))?;
             if settings.pc_type == "hypre" {
                 let h = cstr(&settings.hypre_type)?;
                 check(sys::PCHYPRESetType(pc, h.as_ptr()))?;
             }
             check(sys::KSPSetTolerances(
-                ksp.raw,
+                ksp.0,
                 settings.rtol,
                 settings.atol,
                 sys::PETSC_DEFAULT as f64,
                 settings.max_iterations as PetscInt,
             ))?;
             check(sys::KSPSetInitialGuessNonzero(
-                ksp.raw,
+                ksp.0,
                 if settings.nonzero_initial_guess {
                     sys::PetscBool::PETSC_TRUE
                 } else {
                     sys::PetscBool::PETSC_FALSE
                 },
             ))?;
-            check(sys::KSPSetFromOptions(ksp.raw))?;
+            check(sys::KSPSetFromOptions(ksp.0))?;
         }
-        Ok(ksp)
+        Ok(std::mem::replace(&mut ksp.0, std::ptr::null_mut()))
     }
 
-    /// Sets the operator (also used to build the preconditioner). PETSc refuses a change of local size
-    /// without a KSPReset, and KSPReset is collective, so the ranks agree first: if any rank's size
-    /// changed, every rank resets.
+    /// Sets the operator (also used to build the preconditioner). PETSc refuses a change of local size,
+    /// and KSPReset does not clear every preconditioner's inner solvers (GAMG's coarse KSP keeps its
+    /// sizes), so on a size change on any rank (agreed collectively) the solver is rebuilt from its
+    /// settings and the options database. With `reuse_pc`, an unchanged-size operator keeps the
+    /// current preconditioner. Returns whether the preconditioner will be rebuilt.
     pub fn set_operator<C: CommunicatorCollectives>(
         &mut self,
         comm: &C,
         a: &Matrix<'p>,
-    ) -> PetscResult<()> {
+        reuse_pc: bool,
+    ) -> PetscResult<bool> {
         let rows = a.local_rows();
         let changed = u8::from(self.local_rows.is_some_and(|r| r != rows));
         let mut any = 0u8;
         comm.all_reduce_into(&changed, &mut any, mpi::collective::SystemOperation::max());
         if any != 0 {
-            unsafe { check(sys::KSPReset(self.raw))? };
+            let fresh = Self::create(self.comm, &self.settings)?;
+            unsafe { sys::KSPDestroy(&mut self.raw) };
+            self.raw = fresh;
         }
+        let reuse = reuse_pc && any == 0 && self.local_rows.is_some();
         self.local_rows = Some(rows);
-        unsafe { check(sys::KSPSetOperators(self.raw, a.raw, a.raw)) }
+        self.set_reuse_preconditioner(reuse)?;
+        unsafe { check(sys::KSPSetOperators(self.raw, a.raw, a.raw))? };
+        Ok(!reuse)
     }
 
     /// Keep the current preconditioner when the operator changes (AMG hierarchy reuse).

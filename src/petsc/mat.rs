@@ -155,12 +155,12 @@ impl<'p> Matrix<'p> {
         unsafe { check(sys::MatMult(self.raw, x.raw, y.raw)) }
     }
 
-    /// Writes the matrix in PETSc binary format (for offline preconditioner studies).
+    /// Writes the matrix, then `vectors`, in PETSc binary format (for offline preconditioner studies).
     pub fn dump_binary<C: AsRaw<Raw = sys::MPI_Comm>>(
         &self,
         comm: &C,
         path: &std::path::Path,
-        rhs: Option<&Vector<'p>>,
+        vectors: &[&Vector<'p>],
     ) -> PetscResult<()> {
         let cpath = std::ffi::CString::new(path.to_string_lossy().as_bytes()).map_err(|_| {
             PetscError::Usage {
@@ -175,12 +175,89 @@ impl<'p> Matrix<'p> {
                 sys::PetscFileMode::FILE_MODE_WRITE,
                 &mut viewer,
             ))?;
-            let r = check(sys::MatView(self.raw, viewer)).and_then(|_| match rhs {
-                Some(b) => check(sys::VecView(b.raw, viewer)),
-                None => Ok(()),
-            });
+            let mut r = check(sys::MatView(self.raw, viewer));
+            for v in vectors {
+                r = r.and_then(|_| check(sys::VecView(v.raw, viewer)));
+            }
             sys::PetscViewerDestroy(&mut viewer);
             r
+        }
+    }
+}
+
+/// A PETSc binary file opened for reading, objects in the order they were written.
+pub struct BinaryReader<'p> {
+    viewer: sys::PetscViewer,
+    comm: sys::MPI_Comm,
+    _petsc: PhantomData<&'p Petsc<'p>>,
+}
+
+impl<'p> BinaryReader<'p> {
+    pub fn open<C: AsRaw<Raw = sys::MPI_Comm>>(
+        _petsc: &'p Petsc<'p>,
+        comm: &C,
+        path: &std::path::Path,
+    ) -> PetscResult<Self> {
+        let cpath = std::ffi::CString::new(path.to_string_lossy().as_bytes()).map_err(|_| {
+            PetscError::Usage {
+                message: format!("path {} contains a NUL byte", path.display()),
+            }
+        })?;
+        let mut viewer: sys::PetscViewer = std::ptr::null_mut();
+        unsafe {
+            check(sys::PetscViewerBinaryOpen(
+                comm.as_raw(),
+                cpath.as_ptr(),
+                sys::PetscFileMode::FILE_MODE_READ,
+                &mut viewer,
+            ))?;
+        }
+        Ok(BinaryReader {
+            viewer,
+            comm: comm.as_raw(),
+            _petsc: PhantomData,
+        })
+    }
+
+    /// The next object as an AIJ matrix, rows split by PETSc's default layout.
+    pub fn matrix(&mut self) -> PetscResult<Matrix<'p>> {
+        let mut raw: sys::Mat = std::ptr::null_mut();
+        let (mut m, mut n): (PetscInt, PetscInt) = (0, 0);
+        unsafe {
+            check(sys::MatCreate(self.comm, &mut raw))?;
+            let r = check(sys::MatSetType(raw, sys::MATAIJ.as_ptr().cast()))
+                .and_then(|_| check(sys::MatLoad(raw, self.viewer)))
+                .and_then(|_| check(sys::MatGetLocalSize(raw, &mut m, &mut n)));
+            if let Err(e) = r {
+                sys::MatDestroy(&mut raw);
+                return Err(e);
+            }
+        }
+        Ok(Matrix {
+            raw,
+            local_rows: m as usize,
+            _petsc: PhantomData,
+        })
+    }
+
+    /// The next object as a vector laid out like `like`'s rows.
+    pub fn vector(&mut self, like: &Matrix<'p>) -> PetscResult<Vector<'p>> {
+        let mut raw: sys::Vec = std::ptr::null_mut();
+        unsafe {
+            check(sys::MatCreateVecs(like.raw, &mut raw, std::ptr::null_mut()))?;
+            if let Err(e) = check(sys::VecLoad(raw, self.viewer)) {
+                sys::VecDestroy(&mut raw);
+                return Err(e);
+            }
+        }
+        Ok(Vector::from_raw(raw, like.local_rows))
+    }
+}
+
+impl Drop for BinaryReader<'_> {
+    fn drop(&mut self) {
+        unsafe {
+            sys::PetscViewerDestroy(&mut self.viewer);
         }
     }
 }

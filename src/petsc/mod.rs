@@ -10,7 +10,7 @@ mod vector;
 
 pub use error::{PetscError, PetscResult};
 pub use ksp::{Ksp, KspSettings, SolveStats};
-pub use mat::{Matrix, MatrixInfo};
+pub use mat::{BinaryReader, Matrix, MatrixInfo};
 pub use vector::Vector;
 
 use error::check;
@@ -100,6 +100,28 @@ impl<'u> Petsc<'u> {
             ))?;
         }
         Ok(set == sys::PetscBool::PETSC_TRUE)
+    }
+
+    /// The value of a string option, None when it was not given.
+    pub fn option_value(&self, name: &str) -> PetscResult<Option<String>> {
+        let cname = cstring(name)?;
+        let mut buf = vec![0 as std::os::raw::c_char; 4096];
+        let mut set: sys::PetscBool = sys::PetscBool::PETSC_FALSE;
+        unsafe {
+            check(sys::PetscOptionsGetString(
+                std::ptr::null_mut(),
+                std::ptr::null(),
+                cname.as_ptr(),
+                buf.as_mut_ptr(),
+                buf.len(),
+                &mut set,
+            ))?;
+        }
+        if set != sys::PetscBool::PETSC_TRUE {
+            return Ok(None);
+        }
+        let s = unsafe { std::ffi::CStr::from_ptr(buf.as_ptr()) };
+        Ok(Some(s.to_string_lossy().into_owned()))
     }
 
     /// Registers a log stage so `-log_view` reports the time of each solver phase.

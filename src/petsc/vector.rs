@@ -36,6 +36,15 @@ impl<'p> Vector<'p> {
         })
     }
 
+    /// Takes ownership of a vector PETSc created.
+    pub(super) fn from_raw(raw: sys::Vec, local_len: usize) -> Self {
+        Vector {
+            raw,
+            local_len,
+            _petsc: PhantomData,
+        }
+    }
+
     pub fn local_len(&self) -> usize {
         self.local_len
     }

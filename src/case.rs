@@ -345,7 +345,8 @@ fn default_ksp() -> String {
     "cg".into()
 }
 fn default_pc() -> String {
-    "hypre".into()
+    // The fastest total per step in run_scripts/compare_preconditioners (README "PPE preconditioners").
+    "jacobi".into()
 }
 fn default_rtol() -> f64 {
     1e-8

@@ -45,9 +45,20 @@ impl PpeSystem {
         rhs: f64,
         guess: f64,
     ) {
+        let start = self.cols.len();
         for (c, v) in entries {
             self.cols.push(c);
             self.vals.push(v);
+        }
+        // Sorted columns let PETSc append instead of searching and shifting (MAT_SORTED_FULL).
+        let (cols, vals) = (&mut self.cols[start..], &mut self.vals[start..]);
+        if !cols.is_sorted() {
+            let mut perm: std::vec::Vec<usize> = (0..cols.len()).collect();
+            perm.sort_unstable_by_key(|&k| cols[k]);
+            let (c0, v0): (std::vec::Vec<PetscInt>, std::vec::Vec<f64>) =
+                perm.iter().map(|&k| (cols[k], vals[k])).unzip();
+            cols.copy_from_slice(&c0);
+            vals.copy_from_slice(&v0);
         }
         self.row_start.push(self.cols.len());
         self.rhs.push(rhs);

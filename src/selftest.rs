@@ -79,7 +79,8 @@ pub fn poisson(
         rows.push(row);
     }
     let mut a = Matrix::new_aij(petsc, comm, &diag_counts, &off_counts)?;
-    for (r, row) in rows.iter().enumerate() {
+    for (r, row) in rows.iter_mut().enumerate() {
+        row.sort_by_key(|x| x.0);
         let cols: Vec<PetscInt> = row.iter().map(|x| x.0).collect();
         let vals: Vec<f64> = row.iter().map(|x| x.1).collect();
         a.set_row((lo + r) as PetscInt, &cols, &vals)?;

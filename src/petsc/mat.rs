@@ -64,6 +64,17 @@ impl<'p> Matrix<'p> {
                 sys::MatOption::MAT_NEW_NONZERO_ALLOCATION_ERR,
                 sys::PetscBool::PETSC_TRUE,
             ))?;
+            // Rows are inserted whole, owned, with sorted columns (the PPE builder sorts them).
+            check(sys::MatSetOption(
+                m.raw,
+                sys::MatOption::MAT_SORTED_FULL,
+                sys::PetscBool::PETSC_TRUE,
+            ))?;
+            check(sys::MatSetOption(
+                m.raw,
+                sys::MatOption::MAT_NO_OFF_PROC_ENTRIES,
+                sys::PetscBool::PETSC_TRUE,
+            ))?;
         }
         Ok(m)
     }
@@ -79,13 +90,24 @@ impl<'p> Matrix<'p> {
         Ok(lo as usize)
     }
 
-    /// Inserts one row: `values[k]` at (`row`, `cols[k]`), global indices.
+    /// Inserts one row: `values[k]` at (`row`, `cols[k]`), global indices in increasing order
+    /// (the matrix is created with MAT_SORTED_FULL).
     pub fn set_row(&mut self, row: PetscInt, cols: &[PetscInt], values: &[f64]) -> PetscResult<()> {
+        if !cols.is_sorted() {
+            return Err(PetscError::Usage {
+                message: format!("row {row}: column indices must be increasing"),
+            });
+        }
         self.set_values(&[row], cols, values, sys::InsertMode::INSERT_VALUES)
     }
 
-    /// Adds into one row: `values[k]` at (`row`, `cols[k]`), global indices.
+    /// Adds into one row: `values[k]` at (`row`, `cols[k]`), global indices in increasing order.
     pub fn add_row(&mut self, row: PetscInt, cols: &[PetscInt], values: &[f64]) -> PetscResult<()> {
+        if !cols.is_sorted() {
+            return Err(PetscError::Usage {
+                message: format!("row {row}: column indices must be increasing"),
+            });
+        }
         self.set_values(&[row], cols, values, sys::InsertMode::ADD_VALUES)
     }
 

@@ -148,6 +148,9 @@ pub struct FluidSpec {
     /// x range of the water block, m from the left wall; default: the whole length.
     #[serde(default)]
     pub region_x: Option<[f64; 2]>,
+    /// z range of the water block, m from the back wall (3D only); default: the whole breadth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub region_z: Option<[f64; 2]>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -297,6 +300,9 @@ pub struct OutputSpec {
     /// Add the `front_x` column: surge-front distance from the left wall (dam breaks), m.
     #[serde(default)]
     pub surge_front: bool,
+    /// Simulated time between checkpoints (`checkpoint.h5`), s (0: only when a run stops early).
+    #[serde(default)]
+    pub checkpoint_interval: f64,
 }
 
 fn default_fields() -> Vec<String> {
@@ -607,6 +613,29 @@ impl Case {
                 return Err(self.bad("fluid.region_x", "is narrower than one particle spacing l0"));
             }
         }
+        if let Some([z0, z1]) = f.region_z {
+            if n.dimension != 3 {
+                return Err(self.bad(
+                    "fluid.region_z",
+                    format!(
+                        "is a 3D-only key (the z range of the water), but numerics.dimension = {}",
+                        n.dimension
+                    ),
+                ));
+            }
+            if !(z0.is_finite() && z1.is_finite() && z0 >= 0.0 && z1 <= t.breadth && z1 > z0) {
+                return Err(self.bad(
+                    "fluid.region_z",
+                    format!(
+                        "[{z0}, {z1}] must satisfy 0 <= z0 < z1 <= tank.breadth = {}",
+                        t.breadth
+                    ),
+                ));
+            }
+            if z1 - z0 < n.l0 {
+                return Err(self.bad("fluid.region_z", "is narrower than one particle spacing l0"));
+            }
+        }
 
         let m = &self.motion;
         if !m.heel_deg.is_finite() || m.heel_deg.abs() >= 90.0 {
@@ -680,6 +709,7 @@ impl Case {
                 ));
             }
         }
+        nonneg("output.checkpoint_interval", o.checkpoint_interval)?;
         if o.series_every == 0 {
             return Err(self.bad("output.series_every", "must be at least 1"));
         }
@@ -728,7 +758,13 @@ impl Case {
                     return Err(self.bad(&format!("{key}.phase"), "must be finite"));
                 }
             }
-            SignalSpec::Table { file, scale, .. } => {
+            SignalSpec::Table {
+                file,
+                scale,
+                time_column,
+                value_column,
+                rate_column,
+            } => {
                 let p = self.data_path(file);
                 if !p.is_file() {
                     return Err(self.bad(
@@ -739,6 +775,15 @@ impl Case {
                 if !(scale.is_finite() && *scale != 0.0) {
                     return Err(self.bad(&format!("{key}.scale"), "must be finite and non-zero"));
                 }
+                // The record itself: NaN, a time that does not increase, a missing column.
+                crate::excitation::SliderTable::from_csv(
+                    &p,
+                    time_column,
+                    value_column,
+                    rate_column,
+                    *scale,
+                )
+                .map_err(|e| self.bad(&format!("{key}.file"), e.to_string()))?;
             }
         }
         Ok(())
@@ -751,6 +796,11 @@ impl Case {
     /// The fluid's x range in the tank frame.
     pub fn fluid_region_x(&self) -> [f64; 2] {
         self.fluid.region_x.unwrap_or([0.0, self.tank.length])
+    }
+
+    /// The fluid's z range in the tank frame (3D).
+    pub fn fluid_region_z(&self) -> [f64; 2] {
+        self.fluid.region_z.unwrap_or([0.0, self.tank.breadth])
     }
 
     pub fn has_fluid(&self) -> bool {

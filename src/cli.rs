@@ -33,9 +33,12 @@ pub enum Command {
         /// Override a case key, e.g. --set numerics.l0=0.008 (repeatable).
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
-        /// Stop after this many steps (benchmarks).
+        /// Stop after this many steps in all, counted from t = 0 (benchmarks; a checkpoint is written).
         #[arg(long)]
         max_steps: Option<u64>,
+        /// Resume from a checkpoint (OUTDIR/checkpoint.h5) written by the same case.
+        #[arg(long, value_name = "FILE")]
+        restart: Option<PathBuf>,
     },
     /// Validate a case and print its summary.
     Check {

@@ -1,9 +1,11 @@
 //! mps-petsc: an MPI-parallel, PETSc-backed MPS solver for free-surface flow in rolling tanks.
 pub mod analysis;
 pub mod case;
+pub mod checkpoint;
 pub mod cli;
 pub mod domain;
 pub mod excitation;
+pub mod fault;
 pub mod geometry;
 pub mod io;
 pub mod motion;

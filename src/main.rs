@@ -9,6 +9,11 @@ use mps_petsc::particles::build_lattice;
 use mps_petsc::petsc::Petsc;
 use mps_petsc::{report, selftest, sim};
 use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// Exit code of a run stopped by SIGINT, SIGTERM or SIGUSR1 after writing its checkpoint.
+const EXIT_INTERRUPTED: u8 = 3;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
@@ -37,21 +42,29 @@ fn main() -> ExitCode {
     };
     let world = universe.world();
     let rank = world.rank();
+    // A first SIGINT/SIGTERM/SIGUSR1 asks the run to checkpoint and stop at the end of the step (every
+    // rank agrees on it each step); a second one exits at once. Registered after MPI and PETSc, so
+    // their own handlers do not replace ours.
+    let stop = Arc::new(AtomicBool::new(false));
     let result = match Petsc::initialize(&universe, &petsc_args) {
         Ok(petsc) => {
-            let r = dispatch(&petsc, &world, &cli);
+            let r =
+                install_signal_handlers(&stop).and_then(|()| dispatch(&petsc, &world, &cli, &stop));
             drop(petsc);
             r
         }
         Err(e) => Err(anyhow::Error::new(e).context("PETSc initialization failed")),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(Outcome::Done) => ExitCode::SUCCESS,
+        Ok(Outcome::Interrupted) => ExitCode::from(EXIT_INTERRUPTED),
         Err(e) => {
             // Every rank reaches here with an agreed error; rank 0 reports it, other ranks report only
             // what they saw themselves.
             let text = error_text(&e);
-            let remote = text.contains("another rank stopped the run");
+            let remote = text.contains("another rank stopped the run")
+                || text.contains("(detected on rank")
+                || text.contains("\n  kept: ");
             if rank == 0 || !remote {
                 let who = if rank == 0 {
                     String::new()
@@ -80,11 +93,27 @@ fn error_text(e: &anyhow::Error) -> String {
     out
 }
 
+enum Outcome {
+    Done,
+    Interrupted,
+}
+
+fn install_signal_handlers(stop: &Arc<AtomicBool>) -> anyhow::Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM, SIGUSR1};
+    for sig in [SIGINT, SIGTERM, SIGUSR1] {
+        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig as i32, Arc::clone(stop))
+            .and_then(|_| signal_hook::flag::register(sig, Arc::clone(stop)))
+            .with_context(|| format!("cannot install the handler of signal {sig}"))?;
+    }
+    Ok(())
+}
+
 fn dispatch(
     petsc: &Petsc,
     world: &mpi::topology::SimpleCommunicator,
     cli: &Cli,
-) -> anyhow::Result<()> {
+    stop: &Arc<AtomicBool>,
+) -> anyhow::Result<Outcome> {
     let root = world.rank() == 0;
     match &cli.command {
         Command::Run {
@@ -92,6 +121,7 @@ fn dispatch(
             out,
             set,
             max_steps,
+            restart,
         } => {
             let c = Case::load(case, set)?;
             let out_dir = out.clone().unwrap_or_else(|| c.output.directory.clone());
@@ -108,8 +138,26 @@ fn dispatch(
                 out_dir,
                 quiet: cli.quiet,
                 max_steps: *max_steps,
+                restart: restart.clone(),
+                stop: Some(Arc::clone(stop)),
             };
             let s = sim::run(petsc, world, &c, &opts)?;
+            if root && s.interrupted {
+                eprintln!(
+                    "interrupted at step {}, t = {:.6} s: checkpoint {}; go on with --restart {}",
+                    s.steps,
+                    s.end_time,
+                    s.checkpoint
+                        .as_ref()
+                        .map_or(String::new(), |p| p.display().to_string()),
+                    s.checkpoint
+                        .as_ref()
+                        .map_or(String::new(), |p| p.display().to_string()),
+                );
+            }
+            if s.interrupted {
+                return Ok(Outcome::Interrupted);
+            }
             if root {
                 println!(
                     "done: {} steps to t = {:.4} s in {:.1} s wall; {} fluid particles; {} snapshots; output in {}",
@@ -131,14 +179,14 @@ fn dispatch(
                     1e3 * s.mean_halo_s
                 );
             }
-            Ok(())
+            Ok(Outcome::Done)
         }
         Command::Check { case, set } => {
             let c = Case::load(case, set)?;
             if root {
                 print_summary(&c)?;
             }
-            Ok(())
+            Ok(Outcome::Done)
         }
         Command::Selftest { n } => {
             for (dim, n) in [(2, *n), (3, (*n / 3).max(8))] {
@@ -167,7 +215,7 @@ fn dispatch(
                     );
                 }
             }
-            Ok(())
+            Ok(Outcome::Done)
         }
         Command::PpeBench {
             files,

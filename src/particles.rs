@@ -230,7 +230,11 @@ pub fn build_lattice(case: &Case, pose0: &Pose) -> (Particles, BoundaryLayers) {
             level = hi;
         }
         let mut id = 0u64;
+        let [z0, z1] = case.fluid_region_z();
         for k in 0..nz {
+            if dim == 3 && !(zc(k) > z0 && zc(k) < z1) {
+                continue;
+            }
             for j in 0..ny {
                 for i in 0..nx {
                     let b = Vec3::new(coord(i), coord(j), zc(k));

@@ -1,16 +1,20 @@
 //! The run driver: case -> particles -> step -> PPE -> coupling -> output.
 
 use crate::case::{Case, DtPolicy};
+use crate::checkpoint::{self, CheckpointError, RunState};
 use crate::domain::Domain;
 use crate::excitation::ExcitationError;
+use crate::fault::{self, FaultKind, Injection};
 use crate::geometry::{Pose, Vec3};
-use crate::io::{self, IoError, SeriesWriter, SnapshotData, XdmfEntry};
+use crate::io::{self, IoError, RunStatus, SeriesWriter, SnapshotData, XdmfEntry};
 use crate::motion::{Motion, MotionSample};
-use crate::particles::{build_lattice, Kind};
+use crate::particles::{build_lattice, BoundaryLayers, Kind, Particles};
 use crate::petsc::Petsc;
 use crate::ppe::{PpeError, PpeSolver};
 use crate::step::{Fluid, FluidParams, StepError, StepReport};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 #[derive(Debug, thiserror::Error)]
@@ -28,8 +32,23 @@ pub enum SimError {
         #[source]
         source: StepError,
     },
-    #[error("output directory {dir}: {reason}")]
-    OutputDir { dir: String, reason: String },
+    #[error("{file}: key `output.directory` (or --out): cannot write the output directory {dir}: {reason}")]
+    OutputDir {
+        file: String,
+        dir: String,
+        reason: String,
+    },
+    #[error("restart: {0}")]
+    Checkpoint(#[from] CheckpointError),
+    #[error("{0}")]
+    Inject(String),
+    /// A run that stopped on an error, with what it kept.
+    #[error("{source}\n  kept: {kept}")]
+    Stopped {
+        #[source]
+        source: Box<SimError>,
+        kept: String,
+    },
 }
 
 /// Series columns, in order. The README documents each one.
@@ -85,13 +104,30 @@ pub struct RunSummary {
     pub mean_halo_s: f64,
     pub mean_step_s: f64,
     pub mean_iterations: f64,
+    /// Stopped by a signal (a checkpoint was written).
+    pub interrupted: bool,
+    /// The last checkpoint this run wrote.
+    pub checkpoint: Option<PathBuf>,
 }
 
+#[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     pub out_dir: PathBuf,
     pub quiet: bool,
-    /// Stop after this many steps (benchmarks); None runs to the end time.
+    /// Stop after this many steps in all (benchmarks); None runs to the end time.
     pub max_steps: Option<u64>,
+    /// Resume from this checkpoint.
+    pub restart: Option<PathBuf>,
+    /// Set by a signal handler: the ranks agree on it every step, write a checkpoint and stop.
+    pub stop: Option<Arc<AtomicBool>>,
+}
+
+/// Why the step loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Ending {
+    EndTime,
+    MaxSteps,
+    Signal,
 }
 
 /// Runs a case to its end time. Collective: every rank calls it with the same case.
@@ -125,22 +161,51 @@ pub fn run(
     };
     if domain.any(mkdir.is_some()) {
         return Err(SimError::OutputDir {
+            file: case.file.clone(),
             dir: out.display().to_string(),
             reason: mkdir.unwrap_or_else(|| "rank 0 could not create it".into()),
         });
     }
 
+    let inject = Injection::from_env().map_err(SimError::Inject)?;
     let mut motion = Motion::from_case(case)?;
-    let mut sample = motion.sample_at(0.0);
+    let restored = match &opts.restart {
+        Some(path) => Some(checkpoint::read(&domain, path, case)?),
+        None => None,
+    };
+    if let Some(r) = &restored {
+        if let Some(b) = &r.bounds {
+            domain.set_bounds(b).map_err(|e| SimError::Step {
+                step: r.state.step,
+                time: r.state.t,
+                source: e.into(),
+            })?;
+        }
+        if let Some(s) = r.state.roll {
+            checkpoint::restore_roll(&mut motion, s);
+        }
+    }
+    let t_start = restored.as_ref().map_or(0.0, |r| r.state.t);
+    let mut sample = motion.sample_at(t_start);
     let mut pose = Pose::new(sample.phi, sample.phi_dot, center);
 
     let mut fluid: Option<Fluid> = None;
-    if case.has_fluid() {
+    if let (true, Some(r)) = (case.has_fluid(), &restored) {
+        let params = FluidParams::from_case(case);
+        let n = &case.numerics;
+        let layers =
+            BoundaryLayers::for_radii(n.re_number_density, n.re_laplacian.max(n.re_number_density));
+        let ppe = PpeSolver::new(petsc, domain.comm(), &case.solver, dim)?;
+        let mut f = Fluid::new(params, case, r.particles.clone(), layers, ppe);
+        f.inject = inject;
+        fluid = Some(f);
+    } else if case.has_fluid() {
         let params = FluidParams::from_case(case);
         let (mut particles, layers) = build_lattice(case, &pose);
         domain.distribute(&mut particles);
         let ppe = PpeSolver::new(petsc, domain.comm(), &case.solver, dim)?;
         let mut f = Fluid::new(params, case, particles, layers, ppe);
+        f.inject = inject;
         // The level in the world frame: the highest fluid particle centre plus l0/2.
         let top =
             f.p.pos
@@ -155,10 +220,28 @@ pub fn run(
     }
 
     let columns = series_columns(case.output.surge_front);
-    let mut series = if root {
-        Some(SeriesWriter::create(out, columns.clone())?)
-    } else {
-        None
+    let mut series = match (root, restored.as_ref().and_then(|r| r.series.clone())) {
+        (false, _) => None,
+        (true, Some((cols, data))) => {
+            if cols != columns {
+                return Err(CheckpointError::Invalid {
+                    path: opts
+                        .restart
+                        .clone()
+                        .unwrap_or_default()
+                        .display()
+                        .to_string(),
+                    reason: format!(
+                        "its series columns [{}] are not this case's [{}]",
+                        cols.join(","),
+                        columns.join(",")
+                    ),
+                }
+                .into());
+            }
+            Some(SeriesWriter::resume(out, columns.clone(), data)?)
+        }
+        (true, None) => Some(SeriesWriter::create(out, columns.clone())?),
     };
 
     let mut t = 0.0;
@@ -167,6 +250,22 @@ pub fn run(
     let mut xdmf: Vec<XdmfEntry> = Vec::new();
     let mut next_snapshot = 0.0;
     let snap_dt = case.output.snapshot_interval;
+    let ck_dt = case.output.checkpoint_interval;
+    let mut next_checkpoint = ck_dt;
+    let ck_path = out.join(checkpoint::CHECKPOINT_NAME);
+    let mut last_checkpoint: Option<(u64, f64)> = None;
+    if let Some(r) = restored {
+        t = r.state.t;
+        step = r.state.step;
+        q_fluid = r.state.q_fluid;
+        xdmf = r.state.xdmf;
+        next_snapshot = r.state.next_snapshot;
+        next_checkpoint = r.state.next_checkpoint;
+    }
+    let restarted = opts.restart.is_some();
+    if root {
+        io::write_status(out, &status("running", step, t, "", None))?;
+    }
     let mut sums = StepReport::default();
     let mut sum_wall = 0.0;
     let end = case.numerics.end_time;
@@ -176,18 +275,60 @@ pub fn run(
     let mut pending_motion = [0.0; MotionSample::LEN];
 
     if let Some(f) = fluid.as_ref() {
-        if snap_dt > 0.0 {
+        if snap_dt > 0.0 && !restarted {
             write_snapshot(&domain, f, out, xdmf.len(), t, step, &mut xdmf)?;
             next_snapshot += snap_dt;
+            if root {
+                io::write_xdmf_status(out, &xdmf, false)?;
+            }
         }
     }
 
-    while t < end - 1e-12 && opts.max_steps.is_none_or(|m| step < m) {
+    // The state before the step in progress: a failed step falls back on it for its checkpoint.
+    let mut saved = Particles::default();
+    let mut pre = RunState::default();
+    let mut pre_rows = 0;
+    let outcome: Result<Ending, SimError> = loop {
+        if t >= end - 1e-12 {
+            break Ok(Ending::EndTime);
+        }
+        if opts.max_steps.is_some_and(|m| step >= m) {
+            break Ok(Ending::MaxSteps);
+        }
+        let signalled = opts
+            .stop
+            .as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed));
+        if domain.any(signalled) {
+            break Ok(Ending::Signal);
+        }
+        if let Some(f) = fluid.as_ref() {
+            checkpoint::copy_owned(&f.p, &mut saved);
+        }
+        pre = RunState {
+            t,
+            step,
+            q_fluid,
+            roll: checkpoint::roll_state(&motion),
+            next_snapshot,
+            next_checkpoint,
+            xdmf: Vec::new(),
+        };
+        pre_rows = series.as_ref().map_or(0, |s| s.len());
         let step_t0 = Instant::now();
         // Time step from the policy, the same on every rank.
         let mut dt = case.numerics.dt;
         if case.numerics.dt_policy == DtPolicy::Cfl {
-            let vmax = sums_last_speed(&fluid, &domain);
+            if let Some(f) = fluid.as_mut() {
+                if Injection::fires(&inject, FaultKind::Dt, step, domain.rank()) {
+                    // Test-only: one particle at 1e6 m/s.
+                    if let Some(i) = (0..f.p.n_owned).find(|&i| f.p.kind[i] == Kind::Fluid) {
+                        f.p.vel[i].x = 1e6;
+                    }
+                }
+            }
+            let fastest = fastest_particle(&fluid, &domain);
+            let vmax = fastest.map_or(0.0, |l| l.value);
             let cfl_dt = if vmax > 0.0 {
                 case.numerics.cfl * l0 / vmax
             } else {
@@ -199,14 +340,27 @@ pub fn run(
                 f64::INFINITY
             };
             dt = cfl_dt.min(visc).min(dt_bound).min(case.dt_max());
-            if dt < case.numerics.dt_min {
-                return Err(SimError::Step {
+            if !(dt >= case.numerics.dt_min) {
+                let l = fastest.unwrap_or(fault::Located {
+                    value: vmax,
+                    id: u64::MAX,
+                    pos: Vec3::zeros(),
+                    rank: 0,
+                });
+                break Err(SimError::Step {
                     step,
                     time: t,
-                    source: StepError::Remote(format!(
-                        "dt collapse: the CFL step {dt:.3e} s is below dt_min = {:.3e} s",
-                        case.numerics.dt_min
-                    )),
+                    source: StepError::DtCollapse {
+                        dt,
+                        dt_min: case.numerics.dt_min,
+                        speed: l.value,
+                        id: l.id,
+                        x: l.pos.x,
+                        y: l.pos.y,
+                        z: l.pos.z,
+                        step,
+                        time: t,
+                    },
                 });
             }
         }
@@ -223,13 +377,16 @@ pub fn run(
         let mut report = StepReport::default();
         let mut front = f64::NAN;
         if let Some(f) = fluid.as_mut() {
-            report = f
-                .step(&mut domain, dt, &pose_new, step, t)
-                .map_err(|source| SimError::Step {
-                    step,
-                    time: t,
-                    source,
-                })?;
+            report = match f.step(&mut domain, dt, &pose_new, step, t) {
+                Ok(r) => r,
+                Err(source) => {
+                    break Err(SimError::Step {
+                        step,
+                        time: t,
+                        source,
+                    })
+                }
+            };
             q_fluid = report.q_fluid;
             n_fluid = report.fluid;
             if case.output.surge_front {
@@ -242,6 +399,7 @@ pub fn run(
         let wall_step = step_t0.elapsed().as_secs_f64();
         accumulate(&mut sums, &report);
         sum_wall += wall_step;
+        let mut series_error: Option<IoError> = None;
 
         if let Some(s) = series.as_mut() {
             if step.is_multiple_of(case.output.series_every as u64) {
@@ -277,14 +435,56 @@ pub fn run(
                 if case.output.surge_front {
                     row.push(front);
                 }
-                s.push(&row)?;
+                if let Err(e) = s.push(&row) {
+                    // Only rank 0 writes the series; the others learn of it below.
+                    series_error = Some(e);
+                }
             }
+        }
+        if domain.any(series_error.is_some()) {
+            break Err(series_error.map_or_else(
+                || {
+                    SimError::Io(IoError::Invalid {
+                        path: out.join(io::series::CSV_NAME),
+                        reason: "rank 0 could not write the series".into(),
+                    })
+                },
+                SimError::Io,
+            ));
         }
         if let Some(f) = fluid.as_ref() {
             if snap_dt > 0.0 && t >= next_snapshot - 1e-9 {
-                write_snapshot(&domain, f, out, xdmf.len(), t, step, &mut xdmf)?;
+                if let Err(e) = write_snapshot(&domain, f, out, xdmf.len(), t, step, &mut xdmf) {
+                    break Err(e);
+                }
                 next_snapshot += snap_dt;
+                if root {
+                    // An index of the finished snapshots, marked incomplete until the run is done.
+                    let _ = io::write_xdmf_status(out, &xdmf, false);
+                }
             }
+        }
+        if ck_dt > 0.0 && t >= next_checkpoint - 1e-9 {
+            next_checkpoint += ck_dt;
+            if let Err(e) = write_checkpoint(
+                &domain,
+                &ck_path,
+                case,
+                &fluid,
+                &series,
+                state_now(
+                    t,
+                    step,
+                    q_fluid,
+                    &motion,
+                    next_snapshot,
+                    next_checkpoint,
+                    &xdmf,
+                ),
+            ) {
+                break Err(e);
+            }
+            last_checkpoint = Some((step, t));
         }
         if root && !opts.quiet && last_report.elapsed().as_secs_f64() > 5.0 {
             last_report = Instant::now();
@@ -298,14 +498,109 @@ pub fn run(
                 sample.phi.to_degrees()
             );
         }
-    }
+    };
     let _ = pose;
 
+    let ending = match outcome {
+        Ok(e) => e,
+        Err(err) => {
+            // Keep the last good state: a checkpoint of the state before the failed step, the snapshots
+            // written so far, the series up to the last good step marked incomplete.
+            let mut kept = Vec::new();
+            if let Some(f) = fluid.as_mut() {
+                f.p = std::mem::take(&mut saved);
+            }
+            if let Some(s) = pre.roll {
+                checkpoint::restore_roll(&mut motion, s);
+            }
+            pre.xdmf = xdmf.clone();
+            let ck = write_checkpoint_rows(
+                &domain,
+                &ck_path,
+                case,
+                &fluid,
+                &series,
+                pre.clone(),
+                pre_rows,
+            );
+            match ck {
+                Ok(()) => kept.push(format!(
+                    "checkpoint {} of the last good state (step {}, t = {:.6} s)",
+                    ck_path.display(),
+                    pre.step,
+                    pre.t
+                )),
+                Err(e) => kept.push(format!("no checkpoint ({e})")),
+            }
+            if let Some(x) = xdmf.last() {
+                kept.push(format!(
+                    "last snapshot {} (t = {:.6} s)",
+                    out.join(&x.file_name).display(),
+                    x.time_s
+                ));
+            }
+            kept.push(format!(
+                "series up to step {} in {} (marked incomplete)",
+                pre.step,
+                out.join(io::series::CSV_NAME).display()
+            ));
+            let message = err.to_string();
+            if let Some(s) = series {
+                let _ = s.finish_with_status(false, &format!("failed: {message}"));
+            }
+            if root {
+                let _ = io::write_xdmf_status(out, &xdmf, false);
+                let ck = ck_path.display().to_string();
+                let _ =
+                    io::write_status(out, &status("failed", pre.step, pre.t, &message, Some(&ck)));
+            }
+            return Err(SimError::Stopped {
+                source: Box::new(err),
+                kept: kept.join("; "),
+            });
+        }
+    };
+    // A run that stops early always leaves a checkpoint to go on from; one that ends does if asked.
+    if ending != Ending::EndTime || ck_dt > 0.0 {
+        write_checkpoint(
+            &domain,
+            &ck_path,
+            case,
+            &fluid,
+            &series,
+            state_now(
+                t,
+                step,
+                q_fluid,
+                &motion,
+                next_snapshot,
+                next_checkpoint,
+                &xdmf,
+            ),
+        )?;
+        last_checkpoint = Some((step, t));
+    }
+    let ck_text = last_checkpoint.map(|_| ck_path.display().to_string());
+    let (state, complete, note) = match ending {
+        Ending::EndTime => ("complete", true, "end time reached".to_string()),
+        Ending::MaxSteps => ("stopped", true, format!("stopped at --max-steps {step}")),
+        Ending::Signal => (
+            "interrupted",
+            false,
+            format!(
+                "interrupted by a signal at step {step}, t = {t:.6} s; restart with --restart {}",
+                ck_path.display()
+            ),
+        ),
+    };
     if let Some(s) = series {
-        s.finish()?;
+        s.finish_with_status(complete, note.as_str())?;
     }
     if root && !xdmf.is_empty() {
-        io::write_xdmf(out, &xdmf)?;
+        io::write_xdmf_status(out, &xdmf, complete)?;
+    }
+    if root {
+        io::write_status(out, &status(state, step, t, &note, ck_text.as_deref()))?;
     }
     let n = step.max(1) as f64;
     Ok(RunSummary {
@@ -322,7 +617,73 @@ pub fn run(
         mean_halo_s: sums.halo_s / n,
         mean_step_s: sum_wall / n,
         mean_iterations: sums.ppe.iterations as f64 / n,
+        interrupted: ending == Ending::Signal,
+        checkpoint: last_checkpoint.map(|_| ck_path.clone()),
     })
+}
+
+fn status(state: &str, step: u64, time: f64, message: &str, checkpoint: Option<&str>) -> RunStatus {
+    RunStatus {
+        state: state.into(),
+        step,
+        time,
+        message: message.into(),
+        checkpoint: checkpoint.unwrap_or_default().into(),
+    }
+}
+
+fn state_now(
+    t: f64,
+    step: u64,
+    q_fluid: f64,
+    motion: &Motion,
+    next_snapshot: f64,
+    next_checkpoint: f64,
+    xdmf: &[XdmfEntry],
+) -> RunState {
+    RunState {
+        t,
+        step,
+        q_fluid,
+        roll: checkpoint::roll_state(motion),
+        next_snapshot,
+        next_checkpoint,
+        xdmf: xdmf.to_vec(),
+    }
+}
+
+fn write_checkpoint(
+    domain: &Domain,
+    path: &Path,
+    case: &Case,
+    fluid: &Option<Fluid>,
+    series: &Option<SeriesWriter>,
+    state: RunState,
+) -> Result<(), SimError> {
+    let rows = series.as_ref().map_or(0, |s| s.len());
+    write_checkpoint_rows(domain, path, case, fluid, series, state, rows)
+}
+
+fn write_checkpoint_rows(
+    domain: &Domain,
+    path: &Path,
+    case: &Case,
+    fluid: &Option<Fluid>,
+    series: &Option<SeriesWriter>,
+    state: RunState,
+    rows: usize,
+) -> Result<(), SimError> {
+    let s = series.as_ref().map(|s| (s.columns(), s.data()));
+    checkpoint::write(
+        domain,
+        path,
+        case,
+        &state,
+        fluid.as_ref().map(|f| &f.p),
+        s,
+        rows,
+    )?;
+    Ok(())
 }
 
 fn accumulate(sum: &mut StepReport, r: &StepReport) {
@@ -335,17 +696,16 @@ fn accumulate(sum: &mut StepReport, r: &StepReport) {
     sum.ppe.iterations += r.ppe.iterations;
 }
 
-fn sums_last_speed(fluid: &Option<Fluid>, domain: &Domain) -> f64 {
-    let local = fluid
-        .as_ref()
-        .map(|f| {
-            (0..f.p.n_owned)
-                .filter(|&i| f.p.kind[i] == Kind::Fluid)
-                .map(|i| f.p.vel[i].norm())
-                .fold(0.0, f64::max)
-        })
-        .unwrap_or(0.0);
-    domain.max_f64(local)
+/// The fastest fluid particle over all ranks (its speed, id and position), for the CFL step and the
+/// dt-collapse diagnostic. Collective.
+fn fastest_particle(fluid: &Option<Fluid>, domain: &Domain) -> Option<fault::Located> {
+    let local = fluid.as_ref().and_then(|f| {
+        (0..f.p.n_owned)
+            .filter(|&i| f.p.kind[i] == Kind::Fluid)
+            .map(|i| (f.p.vel[i].norm(), f.p.id[i], f.p.pos[i]))
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+    });
+    fault::global_argmax(domain, local)
 }
 
 /// Writes fluid and wall particles (dummies are left out: they only complete the number density).

@@ -7,6 +7,7 @@
 
 use crate::case::{Case, GradientModel, WallPressure};
 use crate::domain::{Domain, DomainError};
+use crate::fault::{self, FaultKind, Injection};
 use crate::geometry::{Pose, TankBox, Vec3};
 
 use crate::neighbors::{Grid, NeighborList};
@@ -83,11 +84,14 @@ impl FluidParams {
 #[derive(Debug, thiserror::Error)]
 pub enum StepError {
     #[error(
-        "NaN or infinite value in {field} of particle id {id} at step {step}, t = {time:.6} s"
+        "NaN or infinite value in {field} of fluid particle id {id} (last finite position ({x:.4}, {y:.4}, {z:.4}) m) at step {step}, t = {time:.6} s"
     )]
     NotFinite {
         field: &'static str,
         id: u64,
+        x: f64,
+        y: f64,
+        z: f64,
         step: u64,
         time: f64,
     },
@@ -100,15 +104,57 @@ pub enum StepError {
         step: u64,
         time: f64,
     },
-    #[error("instability: particle id {id} moves {courant:.2} spacings in one step (speed {speed:.3} m/s, dt {dt:.3e} s) at step {step}, t = {time:.6} s")]
+    #[error("instability: particle id {id} at ({x:.4}, {y:.4}, {z:.4}) m moves {courant:.2} spacings in one step (speed {speed:.3} m/s, dt {dt:.3e} s) at step {step}, t = {time:.6} s")]
     Courant {
         id: u64,
+        x: f64,
+        y: f64,
+        z: f64,
         courant: f64,
         speed: f64,
         dt: f64,
         step: u64,
         time: f64,
     },
+    #[error("number-density collapse: fluid particle id {id} at ({x:.4}, {y:.4}, {z:.4}) m has n = {ratio:.3} n0 with {neighbours} of the lattice's {count0} neighbours (a hole inside the fluid; criterion n < {} n0 with at least {} of the count) at step {step}, t = {time:.6} s", fault::COLLAPSE_DENSITY, fault::COLLAPSE_NEIGHBOURS)]
+    DensityCollapse {
+        id: u64,
+        x: f64,
+        y: f64,
+        z: f64,
+        ratio: f64,
+        neighbours: usize,
+        count0: usize,
+        step: u64,
+        time: f64,
+    },
+    #[error("PPE divergence at step {step}, t = {time:.6} s: {source}; largest |source term| {value:.3e} at particle id {id}, ({x:.4}, {y:.4}, {z:.4}) m")]
+    PpeDiverged {
+        #[source]
+        source: PpeError,
+        value: f64,
+        id: u64,
+        x: f64,
+        y: f64,
+        z: f64,
+        step: u64,
+        time: f64,
+    },
+    #[error("dt collapse: the CFL step {dt:.3e} s is below dt_min = {dt_min:.3e} s; the fastest particle is id {id} at ({x:.4}, {y:.4}, {z:.4}) m with {speed:.4e} m/s, at step {step}, t = {time:.6} s")]
+    DtCollapse {
+        dt: f64,
+        dt_min: f64,
+        speed: f64,
+        id: u64,
+        x: f64,
+        y: f64,
+        z: f64,
+        step: u64,
+        time: f64,
+    },
+    /// A fault seen on one rank, its message broadcast so every rank reports the same.
+    #[error("{message} (detected on rank {rank})")]
+    Agreed { rank: usize, message: String },
     #[error("another rank stopped the run: {0}")]
     Remote(String),
     #[error("PPE: {0}")]
@@ -165,6 +211,10 @@ pub struct Fluid<'p> {
     solution: Vec<f64>,
     ppe: PpeSolver<'p>,
     halo_width: f64,
+    /// Neighbours within the number-density radius in the ideal lattice (collapse test).
+    count0: usize,
+    /// Test-only fault injection (crate::fault).
+    pub inject: Option<Injection>,
 }
 
 impl<'p> Fluid<'p> {
@@ -180,6 +230,7 @@ impl<'p> Fluid<'p> {
         let lap = LatticeConstants::new(params.dim, params.l0, n.re_laplacian);
         let re_max = nd.re.max(lap.re);
         let halo_width = re_max + 2.0 * params.skin;
+        let count0 = fault::lattice_neighbour_count(params.dim, params.l0, nd.re);
         Fluid {
             tank: crate::particles::lattice_box(case),
             params,
@@ -199,6 +250,8 @@ impl<'p> Fluid<'p> {
             solution: Vec::new(),
             ppe,
             halo_width,
+            count0,
+            inject: None,
         }
     }
 
@@ -364,6 +417,9 @@ impl<'p> Fluid<'p> {
         self.asymmetry.clear();
         self.asymmetry.resize(n_local, Vec3::zeros());
         let alpha = prm.alpha * self.nd.f0;
+        let mut fault: Option<StepError> = None;
+        let mut inject_collapse =
+            Injection::fires(&self.inject, FaultKind::Collapse, step, domain.rank());
         for i in 0..n_owned {
             if !self.in_scene[i] || self.p.kind[i] == Kind::Dummy {
                 continue;
@@ -371,6 +427,7 @@ impl<'p> Fluid<'p> {
             let pi = self.p.pos[i];
             let (mut n, mut f) = (0.0, Vec3::zeros());
             let mut fluid_near = false;
+            let mut count = 0usize;
             for &j in self.nbrs.of(i) {
                 let j = j as usize;
                 let rij = self.p.pos[j] - pi;
@@ -379,9 +436,31 @@ impl<'p> Fluid<'p> {
                 if w > 0.0 {
                     n += w;
                     f -= rij * (w / r);
+                    count += 1;
                 }
                 if self.p.kind[j] == Kind::Fluid && r < self.lap.re {
                     fluid_near = true;
+                }
+            }
+            if self.p.kind[i] == Kind::Fluid && fault.is_none() {
+                let surrounded = count as f64 >= fault::COLLAPSE_NEIGHBOURS * self.count0 as f64;
+                if inject_collapse && surrounded {
+                    // Test-only: a hole around this particle.
+                    n *= 0.1;
+                    inject_collapse = false;
+                }
+                if fault::density_collapsed(n, count, self.nd.n0, self.count0) {
+                    fault = Some(StepError::DensityCollapse {
+                        id: self.p.id[i],
+                        x: pi.x,
+                        y: pi.y,
+                        z: pi.z,
+                        ratio: n / self.nd.n0,
+                        neighbours: count,
+                        count0: self.count0,
+                        step,
+                        time,
+                    });
                 }
             }
             self.number_density[i] = n;
@@ -480,10 +559,22 @@ impl<'p> Fluid<'p> {
         }
         report.operators_s += t_ops.elapsed().as_secs_f64();
 
+        if Injection::fires(&self.inject, FaultKind::Ppe, step, domain.rank()) {
+            if let Some(b) = self.sys.rhs.first_mut() {
+                *b = f64::NAN;
+            }
+        }
         self.solution.clear();
         self.solution.resize(self.sys.rows(), 0.0);
         let stats = self.ppe.solve(domain.comm(), &self.sys, &mut self.solution);
-        report.ppe = stats?;
+        report.ppe = match stats {
+            Ok(s) => s,
+            // The KSP reason is global, so every rank is here together.
+            Err(source @ PpeError::Diverged { .. }) => {
+                return Err(self.locate_divergence(domain, source, n_owned, step, time))
+            }
+            Err(e) => return Err(e.into()),
+        };
 
         // Pressure: negative values are clamped to zero (README "negative pressure").
         let mut k = 0;
@@ -516,7 +607,6 @@ impl<'p> Fluid<'p> {
         let mut xsum = 0.0;
         let mass = prm.mass();
         let mut counts = (0u64, 0u64, 0u64);
-        let mut fault: Option<StepError> = None;
         for i in 0..n_owned {
             match self.p.kind[i] {
                 Kind::Fluid => counts.0 += 1,
@@ -586,6 +676,7 @@ impl<'p> Fluid<'p> {
             self.collide(n_owned, dt);
         }
 
+        self.inject_after_corrector(domain.rank(), step);
         for i in 0..n_owned {
             if self.p.kind[i] != Kind::Fluid {
                 continue;
@@ -602,14 +693,10 @@ impl<'p> Fluid<'p> {
             }
         }
 
-        // Errors are agreed collectively, so no rank is left waiting in a collective.
-        let any_fault = domain.any(fault.is_some());
-        if any_fault {
-            return Err(fault.unwrap_or_else(|| {
-                StepError::Remote(format!(
-                    "a fault was detected on another rank at step {step}"
-                ))
-            }));
+        // Errors are agreed collectively, so no rank is left waiting in a collective; the first failing
+        // rank's diagnostic goes to every rank.
+        if let Some((rank, message)) = fault::agree_message(domain, fault.map(|e| e.to_string())) {
+            return Err(StepError::Agreed { rank, message });
         }
         report.q_fluid = domain.sum_f64(q);
         report.kinetic_energy = domain.sum_f64(ke);
@@ -620,6 +707,53 @@ impl<'p> Fluid<'p> {
         report.surface = domain.sum_u64(counts.2);
         report.fluid_x_c = domain.sum_f64(xsum) / (report.fluid.max(1) as f64);
         Ok(report)
+    }
+
+    /// The diverged PPE's diagnostic: the particle of the largest |right-hand side| (a NaN first) over all
+    /// ranks, where the system is most out of balance. Collective.
+    fn locate_divergence(
+        &self,
+        domain: &Domain,
+        source: PpeError,
+        n_owned: usize,
+        step: u64,
+        time: f64,
+    ) -> StepError {
+        let rows: Vec<usize> = (0..n_owned).filter(|&i| self.ppe_index[i] >= 0).collect();
+        let key = |b: f64| if b.is_nan() { f64::INFINITY } else { b.abs() };
+        let local = rows
+            .iter()
+            .zip(&self.sys.rhs)
+            .max_by(|a, b| key(*a.1).total_cmp(&key(*b.1)))
+            .map(|(&i, &b)| (b.abs(), self.p.id[i], self.p.pos[i]));
+        let at = fault::global_argmax(domain, local);
+        let (value, id, pos) = at.map_or((f64::NAN, u64::MAX, Vec3::zeros()), |l| {
+            (l.value, l.id, l.pos)
+        });
+        StepError::PpeDiverged {
+            source,
+            value,
+            id,
+            x: pos.x,
+            y: pos.y,
+            z: pos.z,
+            step,
+            time,
+        }
+    }
+
+    /// Test-only faults planted after the corrector (crate::fault): a NaN velocity or a particle moved
+    /// 10 m up, out of any tank, on the first owned fluid particle.
+    fn inject_after_corrector(&mut self, rank: usize, step: u64) {
+        let first = (0..self.p.n_owned).find(|&i| self.p.kind[i] == Kind::Fluid);
+        if let Some(i) = first {
+            if Injection::fires(&self.inject, FaultKind::Nan, step, rank) {
+                self.p.vel[i].x = f64::NAN;
+            }
+            if Injection::fires(&self.inject, FaultKind::Escape, step, rank) {
+                self.p.pos[i].y += 10.0;
+            }
+        }
     }
 
     /// Moment about the roll axis of the fluid's pressure on the wetted inner walls (README "fluid moment"):
@@ -731,21 +865,29 @@ impl<'p> Fluid<'p> {
     ) -> Option<StepError> {
         let (pos, vel, id) = (self.p.pos[i], self.p.vel[i], self.p.id[i]);
         let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
+        // The body position was last set from a finite world position (or at the start).
+        let last = if finite(&pos) {
+            pos
+        } else {
+            pose.to_world(&self.p.body[i])
+        };
+        let not_finite = |field| StepError::NotFinite {
+            field,
+            id,
+            x: last.x,
+            y: last.y,
+            z: last.z,
+            step,
+            time,
+        };
         if !finite(&pos) {
-            return Some(StepError::NotFinite {
-                field: "position",
-                id,
-                step,
-                time,
-            });
+            return Some(not_finite("position"));
         }
-        if !finite(&vel) || !self.p.pressure[i].is_finite() {
-            return Some(StepError::NotFinite {
-                field: "velocity or pressure",
-                id,
-                step,
-                time,
-            });
+        if !finite(&vel) {
+            return Some(not_finite("velocity"));
+        }
+        if !self.p.pressure[i].is_finite() {
+            return Some(not_finite("pressure"));
         }
         let body = pose.to_body(&pos);
         let through = (self.layers.wall + self.layers.dummy) as f64 * self.params.l0;
@@ -763,6 +905,9 @@ impl<'p> Fluid<'p> {
         if courant > 0.5 {
             return Some(StepError::Courant {
                 id,
+                x: pos.x,
+                y: pos.y,
+                z: pos.z,
                 courant,
                 speed: vel.norm(),
                 dt,

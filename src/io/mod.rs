@@ -15,11 +15,13 @@ use std::path::{Path, PathBuf};
 
 pub mod series;
 pub mod snapshot;
+pub mod status;
 pub mod xdmf;
 
 pub use series::SeriesWriter;
 pub use snapshot::{read_snapshot, write_snapshot, SnapshotData, SnapshotOwned};
-pub use xdmf::{write_xdmf, XdmfEntry};
+pub use status::{read_status, write_status, RunStatus};
+pub use xdmf::{write_xdmf, write_xdmf_status, XdmfEntry};
 
 /// Errors of the output module. Every variant carries the path concerned so
 /// the message alone is enough to locate the problem.

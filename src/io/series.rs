@@ -84,6 +84,37 @@ impl SeriesWriter {
         })
     }
 
+    /// Creates `dir/series.csv` holding `data` (column-major, as [`SeriesWriter::data`] returns it) and
+    /// continues from there: a restart rewrites the rows up to its checkpoint.
+    pub fn resume(dir: &Path, columns: Vec<String>, data: Vec<Vec<f64>>) -> Result<SeriesWriter> {
+        let mut w = SeriesWriter::create(dir, columns)?;
+        if data.len() != w.columns.len() || data.iter().any(|c| c.len() != data[0].len()) {
+            return Err(IoError::Invalid {
+                path: w.csv_path.clone(),
+                reason: format!(
+                    "resumed series has {} columns of unequal or wrong length, expected {}",
+                    data.len(),
+                    w.columns.len()
+                ),
+            });
+        }
+        let rows = data.first().map_or(0, Vec::len);
+        let mut row = vec![0.0; data.len()];
+        for r in 0..rows {
+            for (v, col) in row.iter_mut().zip(&data) {
+                *v = col[r];
+            }
+            w.push(&row)?;
+        }
+        w.flush()?;
+        Ok(w)
+    }
+
+    /// Everything pushed so far, column-major.
+    pub fn data(&self) -> &[Vec<f64>] {
+        &self.data
+    }
+
     /// Column names, in file order.
     pub fn columns(&self) -> &[String] {
         &self.columns
@@ -143,15 +174,26 @@ impl SeriesWriter {
         Ok(())
     }
 
-    /// Flushes the CSV and writes `series.h5` via `series.h5.tmp` + rename.
-    pub fn finish(mut self) -> Result<()> {
+    /// Flushes the CSV and writes `series.h5` via `series.h5.tmp` + rename, with `complete = 1`.
+    pub fn finish(self) -> Result<()> {
+        self.finish_with_status(true, "complete")
+    }
+
+    /// Like [`SeriesWriter::finish`], for a run that stopped early as well: `complete` is the HDF5
+    /// attribute (0 for a failed or interrupted run, so nothing looks whole that is not) and `status` a
+    /// text attribute; an incomplete CSV gets a last `# status: ...` comment line.
+    pub fn finish_with_status(mut self, complete: bool, status: &str) -> Result<()> {
+        if !complete {
+            let line = status.replace(['\n', '\r'], " ");
+            writeln!(self.csv, "# status: {line}").map_err(io_err(&self.csv_path))?;
+        }
         self.flush()?;
         self.csv
             .get_ref()
             .sync_all()
             .map_err(io_err(&self.csv_path))?;
         let tmp = tmp_path(&self.h5_path);
-        if let Err(e) = self.write_h5(&tmp) {
+        if let Err(e) = self.write_h5(&tmp, complete, status) {
             // Best effort: a half-written temporary is useless; the original
             // error is what matters to the caller.
             let _ = std::fs::remove_file(&tmp);
@@ -160,7 +202,7 @@ impl SeriesWriter {
         std::fs::rename(&tmp, &self.h5_path).map_err(io_err(&self.h5_path))
     }
 
-    fn write_h5(&self, tmp: &Path) -> Result<()> {
+    fn write_h5(&self, tmp: &Path, complete: bool, status: &str) -> Result<()> {
         let err = h5_err(tmp);
         let file = hdf5::File::create(tmp).map_err(h5_err(tmp))?;
         let group = file.create_group(H5_GROUP).map_err(h5_err(tmp))?;
@@ -185,11 +227,20 @@ impl SeriesWriter {
             .with_data(names.as_slice())
             .create("columns")
             .map_err(h5_err(tmp))?;
-        // Written last: readers trust the file only when this is present.
+        let status: VarLenUnicode = status.parse().map_err(|e| IoError::Invalid {
+            path: tmp.to_path_buf(),
+            reason: format!("status not storable as HDF5 string: {e}"),
+        })?;
+        group
+            .new_attr::<VarLenUnicode>()
+            .create("status")
+            .and_then(|a| a.write_scalar(&status))
+            .map_err(h5_err(tmp))?;
+        // Written last: readers trust the file only when this is 1.
         group
             .new_attr::<u8>()
             .create("complete")
-            .and_then(|a| a.write_scalar(&1u8))
+            .and_then(|a| a.write_scalar(&u8::from(complete)))
             .map_err(h5_err(tmp))?;
         file.close().map_err(err)
     }

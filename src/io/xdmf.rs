@@ -48,11 +48,23 @@ const ATTRIBUTES: [(&str, &str, &str, u8, bool); 6] = [
 
 /// Builds the XDMF document text.
 pub fn xdmf_text(path: &Path, entries: &[XdmfEntry]) -> Result<String> {
+    xdmf_text_status(path, entries, true)
+}
+
+/// The XDMF text with an `<Information Name="complete">` element: 0 while the run goes (the index is
+/// rewritten after every snapshot, so a killed run leaves one listing every finished snapshot) and
+/// after a failure or an interruption, 1 when the run is done.
+pub fn xdmf_text_status(path: &Path, entries: &[XdmfEntry], complete: bool) -> Result<String> {
     let mut s = String::new();
     s.push_str("<?xml version=\"1.0\" ?>\n");
     s.push_str("<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n");
     s.push_str("<Xdmf Version=\"3.0\" xmlns:xi=\"http://www.w3.org/2001/XInclude\">\n");
     s.push_str("  <Domain>\n");
+    let _ = writeln!(
+        s,
+        "    <Information Name=\"complete\" Value=\"{}\"/>",
+        u8::from(complete)
+    );
     s.push_str(
         "    <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
     );
@@ -114,8 +126,13 @@ pub fn xdmf_text(path: &Path, entries: &[XdmfEntry]) -> Result<String> {
 /// Writes `dir/particles.xdmf` through a temporary file and a rename, so a
 /// viewer polling the file never sees it half written.
 pub fn write_xdmf(dir: &Path, entries: &[XdmfEntry]) -> Result<()> {
+    write_xdmf_status(dir, entries, true)
+}
+
+/// [`write_xdmf`] with the completion flag of [`xdmf_text_status`].
+pub fn write_xdmf_status(dir: &Path, entries: &[XdmfEntry], complete: bool) -> Result<()> {
     let path = dir.join(XDMF_NAME);
-    let text = xdmf_text(&path, entries)?;
+    let text = xdmf_text_status(&path, entries, complete)?;
     let tmp = tmp_path(&path);
     std::fs::write(&tmp, text).map_err(io_err(&tmp))?;
     std::fs::rename(&tmp, &path).map_err(io_err(&path))

@@ -424,9 +424,20 @@ impl Case {
         base_dir: &Path,
         overrides: &[String],
     ) -> Result<Case, CaseError> {
-        let mut value: toml::Table = toml::from_str(text).map_err(|e| CaseError::Parse {
-            file: file.to_string(),
-            reason: format!("TOML syntax error: {}", e.message().trim()),
+        let mut value: toml::Table = toml::from_str(text).map_err(|e| {
+            let line = e
+                .span()
+                .map(|s| {
+                    format!(
+                        " at line {}",
+                        text[..s.start.min(text.len())].lines().count().max(1)
+                    )
+                })
+                .unwrap_or_default();
+            CaseError::Parse {
+                file: file.to_string(),
+                reason: format!("TOML syntax error{line}: {}", e.message().trim()),
+            }
         })?;
         for a in overrides {
             apply_override(&mut value, a)?;

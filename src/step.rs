@@ -128,7 +128,7 @@ pub enum StepError {
         step: u64,
         time: f64,
     },
-    #[error("PPE divergence at step {step}, t = {time:.6} s: {source}; largest |source term| {value:.3e} at particle id {id}, ({x:.4}, {y:.4}, {z:.4}) m")]
+    #[error("PPE divergence at step {step}, t = {time:.6} s: {source}; largest |source term| {value:.3e} at particle id {id} at ({x:.4}, {y:.4}, {z:.4}) m")]
     PpeDiverged {
         #[source]
         source: PpeError,
@@ -140,7 +140,7 @@ pub enum StepError {
         step: u64,
         time: f64,
     },
-    #[error("dt collapse: the CFL step {dt:.3e} s is below dt_min = {dt_min:.3e} s; the fastest particle is id {id} at ({x:.4}, {y:.4}, {z:.4}) m with {speed:.4e} m/s, at step {step}, t = {time:.6} s")]
+    #[error("dt collapse: the CFL step {dt:.3e} s is below dt_min = {dt_min:.3e} s; the fastest is particle id {id} at ({x:.4}, {y:.4}, {z:.4}) m with {speed:.4e} m/s, at step {step}, t = {time:.6} s")]
     DtCollapse {
         dt: f64,
         dt_min: f64,

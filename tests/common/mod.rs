@@ -68,3 +68,53 @@ pub fn text(o: &Output) -> String {
         String::from_utf8_lossy(&o.stderr)
     )
 }
+
+/// The command `run` would execute, with the environment set, for tests that need the child (to
+/// signal it) or extra environment variables.
+pub fn command(np: usize, args: &[&str]) -> Command {
+    let mut cmd = if np == 0 {
+        Command::new(bin())
+    } else {
+        let mut c = Command::new("mpirun");
+        c.args(["-np", &np.to_string(), "--oversubscribe"])
+            .arg(bin());
+        c
+    };
+    cmd.args(args)
+        .current_dir(repo())
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    for (k, _) in std::env::vars() {
+        if k.starts_with("OMPI_COMM") || k.starts_with("PMIX_") {
+            cmd.env_remove(k);
+        }
+    }
+    cmd
+}
+
+/// Waits for a spawned child, killing it and failing the test after `timeout_s`.
+pub fn wait_timeout(mut child: std::process::Child, what: &str, timeout_s: u64) -> Output {
+    let t0 = Instant::now();
+    loop {
+        if child.try_wait().expect("wait").is_some() {
+            return child.wait_with_output().expect("collect output");
+        }
+        if t0.elapsed() > Duration::from_secs(timeout_s) {
+            let _ = child.kill();
+            let out = child.wait_with_output().expect("collect output");
+            panic!(
+                "{what} did not finish in {timeout_s} s (hang?)\nstderr:\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Runs `cmd` with a timeout.
+pub fn run_command(mut cmd: Command, what: &str, timeout_s: u64) -> Output {
+    let child = cmd.spawn().expect("spawn");
+    wait_timeout(child, what, timeout_s)
+}

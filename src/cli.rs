@@ -83,6 +83,17 @@ pub enum Command {
         #[arg(long, default_value_t = 3)]
         repeat: usize,
     },
+    /// Robustness figures of a run (outcome, particle conservation, particles through a wall, energy
+    /// balance) as a markdown table row; --header prints the header first.
+    Audit {
+        /// A run's output directory.
+        outdir: PathBuf,
+        /// Name of the row (default: the directory name).
+        #[arg(long)]
+        name: Option<String>,
+        #[arg(long)]
+        header: bool,
+    },
     /// Installation check: solves 2D and 3D Poisson problems with a known solution through PETSc.
     Selftest {
         /// Grid points per direction.
@@ -121,10 +132,11 @@ pub fn split_args(args: &[String]) -> (Vec<String>, Vec<String>) {
             ours.push(a.clone());
         }
     }
-    const SUBCOMMANDS: [&str; 7] = [
+    const SUBCOMMANDS: [&str; 8] = [
         "run",
         "check",
         "analyze",
+        "audit",
         "selftest",
         "ppe-bench",
         "help",

@@ -1,5 +1,6 @@
 //! mps-petsc: an MPI-parallel, PETSc-backed MPS solver for free-surface flow in rolling tanks.
 pub mod analysis;
+pub mod audit;
 pub mod case;
 pub mod checkpoint;
 pub mod cli;

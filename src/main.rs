@@ -36,6 +36,31 @@ fn main() -> ExitCode {
             }
         };
     }
+    if let Command::Audit {
+        outdir,
+        name,
+        header,
+    } = &cli.command
+    {
+        return match mps_petsc::audit::audit(outdir) {
+            Ok(a) => {
+                if *header {
+                    println!("{}", mps_petsc::audit::header());
+                }
+                let name = name.clone().unwrap_or_else(|| {
+                    outdir
+                        .file_name()
+                        .map_or(String::new(), |n| n.to_string_lossy().into_owned())
+                });
+                println!("{}", a.row(&name));
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     let Some(universe) = mpi::initialize() else {
         eprintln!("error: MPI could not be initialized");
         return ExitCode::FAILURE;
@@ -226,7 +251,9 @@ fn dispatch(
             repeat,
         } => {
             if files.is_empty() {
-                anyhow::bail!("ppe-bench: no system files given (write them with -mps_dump_ppe DIR)");
+                anyhow::bail!(
+                    "ppe-bench: no system files given (write them with -mps_dump_ppe DIR)"
+                );
             }
             let opts = mps_petsc::ppe_bench::BenchOptions {
                 files: files.clone(),
@@ -248,9 +275,9 @@ fn dispatch(
                     1e3 * (r.setup_s + r.solve_s)
                 );
             }
-            Ok(())
+            Ok(Outcome::Done)
         }
-        Command::Analyze { .. } => unreachable!("handled before MPI"),
+        Command::Analyze { .. } | Command::Audit { .. } => unreachable!("handled before MPI"),
     }
 }
 

@@ -149,17 +149,20 @@ impl<'p> PpeSolver<'p> {
             dir: dir.into(),
             every: 1,
         });
-        let dump = match (dump, petsc.option_value("-mps_dump_ppe_every")?) {
-            (Some(mut d), Some(k)) => {
-                d.every = k.parse::<u64>().ok().filter(|&k| k > 0).ok_or_else(|| {
-                    PetscError::Usage {
-                        message: format!("-mps_dump_ppe_every {k}: expected a positive integer"),
-                    }
-                })?;
-                Some(d)
-            }
-            (d, _) => d,
-        };
+        let dump =
+            match (dump, petsc.option_value("-mps_dump_ppe_every")?) {
+                (Some(mut d), Some(k)) => {
+                    d.every = k.parse::<u64>().ok().filter(|&k| k > 0).ok_or_else(|| {
+                        PetscError::Usage {
+                            message: format!(
+                                "-mps_dump_ppe_every {k}: expected a positive integer"
+                            ),
+                        }
+                    })?;
+                    Some(d)
+                }
+                (d, _) => d,
+            };
         if let Some(d) = &dump {
             std::fs::create_dir_all(&d.dir).map_err(|e| PetscError::Usage {
                 message: format!("-mps_dump_ppe {}: {e}", d.dir.display()),

@@ -81,6 +81,7 @@ pub fn series_columns(surge_front: bool) -> Vec<String> {
         "t_amg_setup",
         "t_solve",
         "t_halo",
+        "n_through_wall",
     ];
     if surge_front {
         c.push("front_x");
@@ -431,6 +432,7 @@ pub fn run(
                     report.ppe.setup_s,
                     report.ppe.solve_s,
                     report.halo_s,
+                    report.through_wall as f64,
                 ];
                 if case.output.surge_front {
                     row.push(front);

@@ -185,6 +185,8 @@ pub struct StepReport {
     pub rebuilt_lists: bool,
     /// World-frame horizontal offset of the fluid's centroid from the roll axis, m.
     pub fluid_x_c: f64,
+    /// Fluid particles more than l0/2 beyond the inner wall surface (past the first wall layer).
+    pub through_wall: u64,
 }
 
 pub struct Fluid<'p> {
@@ -607,6 +609,7 @@ impl<'p> Fluid<'p> {
         let mut xsum = 0.0;
         let mass = prm.mass();
         let mut counts = (0u64, 0u64, 0u64);
+        let mut through = 0u64;
         for i in 0..n_owned {
             match self.p.kind[i] {
                 Kind::Fluid => counts.0 += 1,
@@ -688,6 +691,7 @@ impl<'p> Fluid<'p> {
             ke += 0.5 * mass * s2;
             pe += mass * prm.gravity * self.p.pos[i].y;
             xsum += self.p.pos[i].x - pose_new.center.x;
+            through += u64::from(self.tank.is_outside(&self.p.body[i], 0.5 * prm.l0));
             if fault.is_none() {
                 fault = self.check_particle(i, pose_new, dt, step, time);
             }
@@ -706,6 +710,7 @@ impl<'p> Fluid<'p> {
         report.wall = domain.sum_u64(counts.1);
         report.surface = domain.sum_u64(counts.2);
         report.fluid_x_c = domain.sum_f64(xsum) / (report.fluid.max(1) as f64);
+        report.through_wall = domain.sum_u64(through);
         Ok(report)
     }
 

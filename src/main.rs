@@ -126,7 +126,7 @@ enum Outcome {
 fn install_signal_handlers(stop: &Arc<AtomicBool>) -> anyhow::Result<()> {
     use signal_hook::consts::{SIGINT, SIGTERM, SIGUSR1};
     for sig in [SIGINT, SIGTERM, SIGUSR1] {
-        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig as i32, Arc::clone(stop))
+        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(stop))
             .and_then(|_| signal_hook::flag::register(sig, Arc::clone(stop)))
             .with_context(|| format!("cannot install the handler of signal {sig}"))?;
     }

@@ -341,7 +341,7 @@ pub fn run(
                 f64::INFINITY
             };
             dt = cfl_dt.min(visc).min(dt_bound).min(case.dt_max());
-            if !(dt >= case.numerics.dt_min) {
+            if dt.is_nan() || dt < case.numerics.dt_min {
                 let l = fastest.unwrap_or(fault::Located {
                     value: vmax,
                     id: u64::MAX,

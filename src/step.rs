@@ -131,7 +131,7 @@ pub enum StepError {
     #[error("PPE divergence at step {step}, t = {time:.6} s: {source}; largest |source term| {value:.3e} at particle id {id} at ({x:.4}, {y:.4}, {z:.4}) m")]
     PpeDiverged {
         #[source]
-        source: PpeError,
+        source: Box<PpeError>,
         value: f64,
         id: u64,
         x: f64,
@@ -736,7 +736,7 @@ impl<'p> Fluid<'p> {
             (l.value, l.id, l.pos)
         });
         StepError::PpeDiverged {
-            source,
+            source: Box::new(source),
             value,
             id,
             x: pos.x,

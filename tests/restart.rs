@@ -229,7 +229,10 @@ fn periodic_checkpoint_survives_sigkill() {
     assert!(!b.join("series.h5").exists());
     let ck = hdf5::File::open(b.join("checkpoint.h5")).unwrap();
     let step = ck.attr("step").unwrap().read_scalar::<u64>().unwrap();
-    assert!(step % 50 == 0 && step >= 100, "checkpoint at step {step}");
+    assert!(
+        step.is_multiple_of(50) && step >= 100,
+        "checkpoint at step {step}"
+    );
     drop(ck);
     run_ok(0, &b, &["--max-steps", "200", "--restart", &checkpoint(&b)]);
     assert_same_run(&a, &b, "snapshot_000004.h5");

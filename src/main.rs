@@ -383,6 +383,14 @@ fn print_summary(c: &Case) -> anyhow::Result<()> {
             "off".into()
         }
     );
+    if c.output.checkpoint_interval > 0.0 {
+        println!(
+            "  checkpoints: every {} s (and when a run stops early)",
+            c.output.checkpoint_interval
+        );
+    } else {
+        println!("  checkpoints: when a run stops early (--max-steps, a signal, a failure)");
+    }
     println!(
         "  solver: {} + {}, rtol {}, max {} iterations, initial guess {:?}",
         c.solver.ksp_type,

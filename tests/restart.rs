@@ -125,10 +125,11 @@ fn restart_across_rank_counts_agrees_within_solver_tolerance() {
             .iter()
             .zip(&p)
             .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-        // The PPE is solved to rtol 1e-8; a different partition changes the rounding of each solve.
-        // Measured 1.2e-7 of max |phi| after 500 steps; the bound is 1e-6.
+        // The PPE is solved to rtol 1e-8; a different partition changes the rounding of each solve,
+        // and the particle motion amplifies it. Measured (CG + Jacobi) 4.9e-7 (1 -> 2) and 6.9e-7
+        // (2 -> 1) of max |phi| 150 steps after the restart; the bound is 1e-5.
         assert!(
-            err <= 1e-6 * scale,
+            err <= 1e-5 * scale,
             "{np_first} -> {np_second} ranks: max |dphi| {err:.3e} against max |phi| {scale:.3e}"
         );
     }

@@ -24,6 +24,30 @@ pub const COLLAPSE_DENSITY: f64 = 0.35;
 /// about half the neighbours and a splash fewer, so normal splashing does not trigger it.
 pub const COLLAPSE_NEIGHBOURS: f64 = 0.7;
 
+/// A collapse stops the run when at least this fraction of the fluid particles (and at least
+/// [`COLLAPSE_MIN_PARTICLES`]) sit in holes at once: a single hole is a local defect that the free-surface
+/// treatment absorbs (a 100-period run at 5x dt met one at 7.6 s), a collapse of the particle
+/// distribution produces many.
+pub const COLLAPSE_FRACTION: f64 = 0.01;
+pub const COLLAPSE_MIN_PARTICLES: u64 = 3;
+
+/// True when `holes` particles in holes among `fluid` fluid particles make a collapse.
+pub fn collapse_is_global(holes: u64, fluid: u64) -> bool {
+    holes >= COLLAPSE_MIN_PARTICLES && holes as f64 >= COLLAPSE_FRACTION * fluid as f64
+}
+
+/// Sums two counters over all ranks in one reduction. Collective.
+pub fn sum_pair(domain: &Domain, a: u64, b: u64) -> (u64, u64) {
+    let mine = [a, b];
+    let mut all = [0u64; 2];
+    domain.comm().all_reduce_into(
+        &mine[..],
+        &mut all[..],
+        mpi::collective::SystemOperation::sum(),
+    );
+    (all[0], all[1])
+}
+
 /// The number-density collapse test of one fluid particle: `n` its number density, `count` its
 /// neighbours (any kind) within the radius, `n0` and `count0` the ideal lattice's values.
 pub fn density_collapsed(n: f64, count: usize, n0: f64, count0: usize) -> bool {
@@ -225,6 +249,15 @@ mod tests {
             "hole n/n0 = {}, {k}/{count0}",
             n / c.n0
         );
+    }
+
+    #[test]
+    fn one_hole_is_a_defect_many_are_a_collapse() {
+        assert!(!collapse_is_global(1, 1000));
+        assert!(!collapse_is_global(2, 100));
+        assert!(collapse_is_global(3, 100));
+        assert!(!collapse_is_global(9, 1000));
+        assert!(collapse_is_global(10, 1000));
     }
 
     #[test]

@@ -44,15 +44,21 @@ fn main() -> ExitCode {
     {
         return match mps_petsc::audit::audit(outdir) {
             Ok(a) => {
-                if *header {
-                    println!("{}", mps_petsc::audit::header());
-                }
+                use std::io::Write;
                 let name = name.clone().unwrap_or_else(|| {
                     outdir
                         .file_name()
                         .map_or(String::new(), |n| n.to_string_lossy().into_owned())
                 });
-                println!("{}", a.row(&name));
+                let mut text = String::new();
+                if *header {
+                    text.push_str(&mps_petsc::audit::header());
+                    text.push('\n');
+                }
+                text.push_str(&a.row(&name));
+                text.push('\n');
+                // A closed pipe (audit | head) is not an error worth a panic.
+                let _ = std::io::stdout().write_all(text.as_bytes());
                 ExitCode::SUCCESS
             }
             Err(e) => {

@@ -116,15 +116,17 @@ pub enum StepError {
         step: u64,
         time: f64,
     },
-    #[error("number-density collapse: fluid particle id {id} at ({x:.4}, {y:.4}, {z:.4}) m has n = {ratio:.3} n0 with {neighbours} of the lattice's {count0} neighbours (a hole inside the fluid; criterion n < {} n0 with at least {} of the count) at step {step}, t = {time:.6} s", fault::COLLAPSE_DENSITY, fault::COLLAPSE_NEIGHBOURS)]
+    #[error("number-density collapse: {holes} of {fluid} fluid particles sit in holes (n < {} n0 with at least {} of the lattice's {count0} neighbours; a collapse is at least {}% of them); the emptiest is particle id {id} at ({x:.4}, {y:.4}, {z:.4}) m with n = {ratio:.3} n0, on rank {rank}, at step {step}, t = {time:.6} s", fault::COLLAPSE_DENSITY, fault::COLLAPSE_NEIGHBOURS, 100.0 * fault::COLLAPSE_FRACTION)]
     DensityCollapse {
+        holes: u64,
+        fluid: u64,
         id: u64,
         x: f64,
         y: f64,
         z: f64,
         ratio: f64,
-        neighbours: usize,
         count0: usize,
+        rank: usize,
         step: u64,
         time: f64,
     },
@@ -420,8 +422,10 @@ impl<'p> Fluid<'p> {
         self.asymmetry.resize(n_local, Vec3::zeros());
         let alpha = prm.alpha * self.nd.f0;
         let mut fault: Option<StepError> = None;
-        let mut inject_collapse =
+        let inject_collapse =
             Injection::fires(&self.inject, FaultKind::Collapse, step, domain.rank());
+        let (mut holes, mut fluid_here) = (0u64, 0u64);
+        let mut emptiest: Option<(f64, u64, Vec3)> = None;
         for i in 0..n_owned {
             if !self.in_scene[i] || self.p.kind[i] == Kind::Dummy {
                 continue;
@@ -444,25 +448,18 @@ impl<'p> Fluid<'p> {
                     fluid_near = true;
                 }
             }
-            if self.p.kind[i] == Kind::Fluid && fault.is_none() {
+            if self.p.kind[i] == Kind::Fluid {
+                fluid_here += 1;
                 let surrounded = count as f64 >= fault::COLLAPSE_NEIGHBOURS * self.count0 as f64;
                 if inject_collapse && surrounded {
-                    // Test-only: a hole around this particle.
+                    // Test-only: a hole around every surrounded particle of this rank.
                     n *= 0.1;
-                    inject_collapse = false;
                 }
                 if fault::density_collapsed(n, count, self.nd.n0, self.count0) {
-                    fault = Some(StepError::DensityCollapse {
-                        id: self.p.id[i],
-                        x: pi.x,
-                        y: pi.y,
-                        z: pi.z,
-                        ratio: n / self.nd.n0,
-                        neighbours: count,
-                        count0: self.count0,
-                        step,
-                        time,
-                    });
+                    holes += 1;
+                    if emptiest.is_none_or(|e| -n > e.0) {
+                        emptiest = Some((-n, self.p.id[i], pi));
+                    }
                 }
             }
             self.number_density[i] = n;
@@ -471,6 +468,31 @@ impl<'p> Fluid<'p> {
             self.surface[i] = n < prm.beta * self.nd.n0 || fmag > alpha;
             self.asymmetry[i] = fvec;
             self.active_wall[i] = self.p.kind[i] == Kind::Wall && fluid_near;
+        }
+
+        // A collapse is global (fault::collapse_is_global), so every rank decides it together here.
+        let (holes, fluid_total) = fault::sum_pair(domain, holes, fluid_here);
+        if fault::collapse_is_global(holes, fluid_total) {
+            let at = fault::global_argmax(domain, emptiest);
+            let l = at.unwrap_or(fault::Located {
+                value: f64::NAN,
+                id: u64::MAX,
+                pos: Vec3::zeros(),
+                rank: 0,
+            });
+            return Err(StepError::DensityCollapse {
+                holes,
+                fluid: fluid_total,
+                id: l.id,
+                x: l.pos.x,
+                y: l.pos.y,
+                z: l.pos.z,
+                ratio: -l.value / self.nd.n0,
+                count0: self.count0,
+                rank: l.rank,
+                step,
+                time,
+            });
         }
 
         // PPE numbering: owned, non-surface fluid and active walls, offset by rank.

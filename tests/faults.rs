@@ -145,7 +145,17 @@ fn density_collapse_on_rank_1() {
     let out = common::scratch("fault_collapse");
     let spec = format!("collapse@step={STEP},rank=1");
     let t = run_with_fault(2, &spec, &[], &out);
-    check_message(&t, &spec, &["number-density collapse", "n0"], Some(1));
+    check_message(
+        &t,
+        &spec,
+        &[
+            "number-density collapse",
+            "fluid particles sit in holes",
+            "n0",
+            "on rank 1",
+        ],
+        None,
+    );
     check_kept(&out, &spec);
 }
 

@@ -93,9 +93,17 @@ fn main() -> ExitCode {
             // Every rank reaches here with an agreed error; rank 0 reports it, other ranks report only
             // what they saw themselves.
             let text = error_text(&e);
-            let remote = text.contains("another rank stopped the run")
-                || text.contains("(detected on rank")
-                || text.contains("\n  kept: ");
+            // Agreed or global diagnostics read the same on every rank: rank 0 reports them.
+            let remote = [
+                "another rank stopped the run",
+                "(see its message)",
+                "(detected on rank",
+                "PPE divergence",
+                "dt collapse",
+                "number-density collapse",
+            ]
+            .iter()
+            .any(|m| text.contains(m));
             if rank == 0 || !remote {
                 let who = if rank == 0 {
                     String::new()

@@ -157,8 +157,6 @@ pub enum StepError {
     /// A fault seen on one rank, its message broadcast so every rank reports the same.
     #[error("{message} (detected on rank {rank})")]
     Agreed { rank: usize, message: String },
-    #[error("another rank stopped the run: {0}")]
-    Remote(String),
     #[error("PPE: {0}")]
     Ppe(#[from] PpeError),
     #[error("domain: {0}")]

@@ -86,7 +86,10 @@ impl NeighborList {
     ) {
         self.radius = radius;
         let n = pos.len();
-        let grid = Grid::covering(pos, &candidate, radius, dim);
+        // Cells of half the radius, scanned two deep: 5^D half-cells cover 1.7x (3D) less volume than
+        // 3^D whole ones, so fewer distance tests per particle.
+        const SPLIT: usize = 2;
+        let grid = Grid::covering(pos, &candidate, radius / SPLIT as f64, dim);
         let nc = grid.n_cells();
         self.cell_of.clear();
         self.cell_of.resize(n, u32::MAX);
@@ -119,7 +122,8 @@ impl NeighborList {
         self.start.reserve(n + 1);
         self.start.push(0);
         self.idx.clear();
-        let (zr, yr) = (if dim == 3 { 1isize } else { 0 }, 1isize);
+        let reach = SPLIT as isize;
+        let (zr, yr) = (if dim == 3 { reach } else { 0 }, reach);
         for i in 0..n {
             if owner(i) {
                 let pi = pos[i];
@@ -134,8 +138,8 @@ impl NeighborList {
                         if y < 0 || y >= grid.dims[1] as isize {
                             continue;
                         }
-                        let x0 = (c[0] as isize - 1).max(0) as usize;
-                        let x1 = (c[0] + 1).min(grid.dims[0] - 1);
+                        let x0 = (c[0] as isize - reach).max(0) as usize;
+                        let x1 = (c[0] + SPLIT).min(grid.dims[0] - 1);
                         let row = grid.index([0, y as usize, z as usize]);
                         let (s, e) = (
                             self.cell_start[row + x0] as usize,
@@ -210,5 +214,45 @@ mod tests {
                 assert_eq!(got, want, "particle {i}, dim {dim}");
             }
         }
+    }
+}
+
+/// The part of a [`NeighborList`] within a smaller radius, with a weight per pair computed once: the
+/// number density, free surface, divergence and gradient share the number-density support, which in 3D
+/// with 2.1/3.1 l0 holds a quarter of the Laplacian's pairs.
+#[derive(Debug, Default, Clone)]
+pub struct WeightedList {
+    pub start: Vec<u32>,
+    pub idx: Vec<u32>,
+    pub w: Vec<f64>,
+}
+
+impl WeightedList {
+    /// Keeps the pairs of `list` with a positive `weight(r)`, evaluated at `pos`.
+    pub fn filter(&mut self, list: &NeighborList, pos: &[Vec3], weight: impl Fn(f64) -> f64) {
+        let n = list.start.len().saturating_sub(1);
+        self.start.clear();
+        self.start.reserve(n + 1);
+        self.start.push(0);
+        self.idx.clear();
+        self.w.clear();
+        for i in 0..n {
+            let pi = pos[i];
+            for &j in list.of(i) {
+                let w = weight((pos[j as usize] - pi).norm());
+                if w > 0.0 {
+                    self.idx.push(j);
+                    self.w.push(w);
+                }
+            }
+            self.start.push(self.idx.len() as u32);
+        }
+    }
+
+    /// Neighbours of i and their weights.
+    #[inline]
+    pub fn of(&self, i: usize) -> (&[u32], &[f64]) {
+        let (s, e) = (self.start[i] as usize, self.start[i + 1] as usize);
+        (&self.idx[s..e], &self.w[s..e])
     }
 }

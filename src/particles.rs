@@ -106,6 +106,49 @@ impl Particles {
         c
     }
 
+    /// Reorders the owned particles (ghosts are dropped) so that particle `k` becomes old particle
+    /// `order[k]`; `order` is a permutation of `0..n_owned`.
+    pub fn reorder_owned(&mut self, order: &[usize]) {
+        debug_assert_eq!(order.len(), self.n_owned);
+        self.truncate_ghosts();
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            let old = std::mem::take(v);
+            v.extend(order.iter().map(|&k| old[k]));
+        }
+        apply(&mut self.pos, order);
+        apply(&mut self.vel, order);
+        apply(&mut self.body, order);
+        apply(&mut self.pressure, order);
+        apply(&mut self.kind, order);
+        apply(&mut self.id, order);
+    }
+
+    /// Sorts the owned particles by the cell of side `cell` that holds them, so that neighbours sit close
+    /// in memory; the order is a function of the positions alone. x (the tank's length and the slab
+    /// axis) varies slowest and z (the short breadth) fastest, so a particle's neighbours span few rows.
+    pub fn sort_by_cell(&mut self, cell: f64) {
+        let n = self.n_owned;
+        if n == 0 {
+            return;
+        }
+        let (mut lo, mut hi) = (self.pos[0], self.pos[0]);
+        for p in &self.pos[..n] {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        let dims = (hi - lo) / cell;
+        let (ny, nz) = (dims.y as u64 + 1, dims.z as u64 + 1);
+        let key = |p: &Vec3| {
+            let c = (p - lo) / cell;
+            (c.x as u64 * ny + c.y as u64) * nz + c.z as u64
+        };
+        let mut order: Vec<usize> = (0..n).collect();
+        // Fluid, walls and dummies stay in separate blocks (the loops over fluid stay dense); ties
+        // are broken by id, so the order does not depend on the order before.
+        order.sort_unstable_by_key(|&k| (self.kind[k] as u8, key(&self.pos[k]), self.id[k]));
+        self.reorder_owned(&order);
+    }
+
     /// Drops the ghosts, keeping the owned particles.
     pub fn truncate_ghosts(&mut self) {
         let n = self.n_owned;

@@ -141,6 +141,11 @@ pub fn run(
         domain.distribute(&mut particles);
         let ppe = PpeSolver::new(petsc, domain.comm(), &case.solver, dim)?;
         let mut f = Fluid::new(params, case, particles, layers, ppe);
+        // -mps_reorder_every K sorts the owned particles by cell every K steps. Off by default: the
+        // lattice order is already cell-local and sorting measured slower (README "fast step").
+        if let Some(k) = petsc.option_value("-mps_reorder_every").map_err(PpeError::from)? {
+            f.reorder_every = k.parse().unwrap_or(0);
+        }
         // The level in the world frame: the highest fluid particle centre plus l0/2.
         let top =
             f.p.pos
@@ -174,6 +179,7 @@ pub fn run(
     let mut last_report = Instant::now();
     let mut n_fluid = 0;
     let mut pending_motion = [0.0; MotionSample::LEN];
+    let mut dt_controller = DtController::default();
 
     if let Some(f) = fluid.as_ref() {
         if snap_dt > 0.0 {
@@ -187,28 +193,7 @@ pub fn run(
         // Time step from the policy, the same on every rank.
         let mut dt = case.numerics.dt;
         if case.numerics.dt_policy == DtPolicy::Cfl {
-            let vmax = sums_last_speed(&fluid, &domain);
-            let cfl_dt = if vmax > 0.0 {
-                case.numerics.cfl * l0 / vmax
-            } else {
-                f64::INFINITY
-            };
-            let visc = if case.fluid.kinematic_viscosity > 0.0 {
-                0.25 * l0 * l0 / case.fluid.kinematic_viscosity
-            } else {
-                f64::INFINITY
-            };
-            dt = cfl_dt.min(visc).min(dt_bound).min(case.dt_max());
-            if dt < case.numerics.dt_min {
-                return Err(SimError::Step {
-                    step,
-                    time: t,
-                    source: StepError::Remote(format!(
-                        "dt collapse: the CFL step {dt:.3e} s is below dt_min = {:.3e} s",
-                        case.numerics.dt_min
-                    )),
-                });
-            }
+            dt = dt_controller.next(case, dt_bound, step, t)?;
         }
         dt = dt.min(end - t).max(1e-12);
 
@@ -231,6 +216,7 @@ pub fn run(
                     source,
                 })?;
             q_fluid = report.q_fluid;
+            dt_controller.observe(report.max_speed, report.max_accel);
             n_fluid = report.fluid;
             if case.output.surge_front {
                 front = f.front_x(&domain, &pose_new);
@@ -335,17 +321,40 @@ fn accumulate(sum: &mut StepReport, r: &StepReport) {
     sum.ppe.iterations += r.ppe.iterations;
 }
 
-fn sums_last_speed(fluid: &Option<Fluid>, domain: &Domain) -> f64 {
-    let local = fluid
-        .as_ref()
-        .map(|f| {
-            (0..f.p.n_owned)
-                .filter(|&i| f.p.kind[i] == Kind::Fluid)
-                .map(|i| f.p.vel[i].norm())
-                .fold(0.0, f64::max)
-        })
-        .unwrap_or(0.0);
-    domain.max_f64(local)
+/// The CFL policy: dt = min(cfl l0 / v_max, 0.25 sqrt(l0 / a_max), 0.25 l0^2 / nu, the roll-ODE bound,
+/// dt_max), from the last step's maxima (identical on every rank: they are reduced in the step).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DtController {
+    pub v_max: f64,
+    pub a_max: f64,
+}
+
+impl DtController {
+    pub fn observe(&mut self, v_max: f64, a_max: f64) {
+        self.v_max = v_max;
+        self.a_max = a_max;
+    }
+
+    pub fn next(&self, case: &Case, ode_bound: f64, step: u64, t: f64) -> Result<f64, SimError> {
+        let l0 = case.numerics.l0;
+        let bound = |num: f64, den: f64| if den > 0.0 { num / den } else { f64::INFINITY };
+        let cfl = bound(case.numerics.cfl * l0, self.v_max);
+        let force = 0.25 * bound(l0, self.a_max).sqrt();
+        let visc = bound(0.25 * l0 * l0, case.fluid.kinematic_viscosity);
+        let dt = cfl.min(force).min(visc).min(ode_bound).min(case.dt_max());
+        if dt < case.numerics.dt_min {
+            return Err(SimError::Step {
+                step,
+                time: t,
+                source: StepError::Remote(format!(
+                    "dt collapse: the step bound {dt:.3e} s is below numerics.dt_min = {:.3e} s \
+                     (v_max {:.3} m/s, a_max {:.3} m/s2)",
+                    case.numerics.dt_min, self.v_max, self.a_max
+                )),
+            });
+        }
+        Ok(dt)
+    }
 }
 
 /// Writes fluid and wall particles (dummies are left out: they only complete the number density).

@@ -9,7 +9,7 @@ use crate::case::{Case, GradientModel, WallPressure};
 use crate::domain::{Domain, DomainError};
 use crate::geometry::{Pose, TankBox, Vec3};
 
-use crate::neighbors::{Grid, NeighborList};
+use crate::neighbors::{Grid, NeighborList, WeightedList};
 use crate::operators::{divergence_pair, gradient_pair, kernel, LatticeConstants};
 use crate::particles::{BoundaryLayers, Kind, Particles};
 use crate::petsc::PetscInt;
@@ -128,6 +128,8 @@ pub struct StepReport {
     /// Moment of the fluid's pressure forces on the walls about the roll axis, N m (z component).
     pub q_fluid: f64,
     pub max_speed: f64,
+    /// Largest fluid acceleration of the step (pressure, viscosity and gravity), m/s2.
+    pub max_accel: f64,
     pub kinetic_energy: f64,
     pub potential_energy: f64,
     /// Seconds in halo exchange, neighbour search, and the explicit operators (this rank).
@@ -160,7 +162,14 @@ pub struct Fluid<'p> {
     asymmetry: Vec<Vec3>,
     ppe_index: Vec<i32>,
     ustar: Vec<Vec3>,
+    /// Velocities at the start of the step (for the acceleration bound of the CFL policy).
+    u_old: Vec<Vec3>,
+    u_new: Vec<Vec3>,
+    /// Owned particles are sorted by cell every this many steps (0 = never), for memory locality.
+    pub reorder_every: u64,
     nbrs: NeighborList,
+    /// Pairs within the number-density radius at r*, with their kernel weights.
+    near: WeightedList,
     sys: PpeSystem,
     solution: Vec<f64>,
     ppe: PpeSolver<'p>,
@@ -194,7 +203,11 @@ impl<'p> Fluid<'p> {
             asymmetry: Vec::new(),
             ppe_index: Vec::new(),
             ustar: Vec::new(),
+            u_old: Vec::new(),
+            u_new: Vec::new(),
+            reorder_every: 0,
             nbrs: NeighborList::default(),
+            near: WeightedList::default(),
             sys: PpeSystem::default(),
             solution: Vec::new(),
             ppe,
@@ -294,6 +307,9 @@ impl<'p> Fluid<'p> {
         // Ownership and ghosts at r^n.
         let t = Instant::now();
         domain.migrate(&mut self.p)?;
+        if self.reorder_every > 0 && step.is_multiple_of(self.reorder_every) {
+            self.p.sort_by_cell(self.nd.re.max(self.lap.re));
+        }
         domain.build_ghosts(&mut self.p, self.halo_width)?;
         report.halo_s += t.elapsed().as_secs_f64();
         let n_local = self.p.len();
@@ -305,6 +321,10 @@ impl<'p> Fluid<'p> {
         let t_ops = Instant::now();
         self.ustar.clear();
         self.ustar.extend_from_slice(&self.p.vel);
+        self.u_old.clear();
+        self.u_old.extend_from_slice(&self.p.vel);
+        self.u_new.clear();
+        self.u_new.resize(n_local, Vec3::zeros());
         let lapf = self.lap.laplacian_factor(dim);
         for i in 0..n_owned {
             if self.p.kind[i] != Kind::Fluid {
@@ -364,32 +384,33 @@ impl<'p> Fluid<'p> {
         self.asymmetry.clear();
         self.asymmetry.resize(n_local, Vec3::zeros());
         let alpha = prm.alpha * self.nd.f0;
+        let re_nd = self.nd.re;
+        self.near
+            .filter(&self.nbrs, &self.p.pos, |r| kernel(r, re_nd));
+        let lap_re2 = self.lap.re * self.lap.re;
         for i in 0..n_owned {
             if !self.in_scene[i] || self.p.kind[i] == Kind::Dummy {
                 continue;
             }
             let pi = self.p.pos[i];
             let (mut n, mut f) = (0.0, Vec3::zeros());
-            let mut fluid_near = false;
-            for &j in self.nbrs.of(i) {
-                let j = j as usize;
-                let rij = self.p.pos[j] - pi;
-                let r = rij.norm();
-                let w = kernel(r, self.nd.re);
-                if w > 0.0 {
-                    n += w;
-                    f -= rij * (w / r);
-                }
-                if self.p.kind[j] == Kind::Fluid && r < self.lap.re {
-                    fluid_near = true;
-                }
+            let (js, ws) = self.near.of(i);
+            for (&j, &w) in js.iter().zip(ws) {
+                let rij = self.p.pos[j as usize] - pi;
+                n += w;
+                f -= rij * (w / rij.norm());
             }
             self.number_density[i] = n;
             let fvec = f * (d / self.nd.n0);
             let fmag = fvec.norm();
             self.surface[i] = n < prm.beta * self.nd.n0 || fmag > alpha;
             self.asymmetry[i] = fvec;
-            self.active_wall[i] = self.p.kind[i] == Kind::Wall && fluid_near;
+            // A wall takes part when a fluid particle is within the Laplacian radius.
+            self.active_wall[i] = self.p.kind[i] == Kind::Wall
+                && self.nbrs.of(i).iter().any(|&j| {
+                    self.p.kind[j as usize] == Kind::Fluid
+                        && (self.p.pos[j as usize] - pi).norm_squared() < lap_re2
+                });
         }
 
         // PPE numbering: owned, non-surface fluid and active walls, offset by rank.
@@ -449,20 +470,19 @@ impl<'p> Fluid<'p> {
             let mut diag = kc;
             row.clear();
             row.push((self.ppe_index[i], 0.0));
-            for &j in self.nbrs.of(i) {
+            let (js, ws) = self.near.of(i);
+            for (&j, &wn) in js.iter().zip(ws) {
                 let j = j as usize;
                 let rij = self.p.pos[j] - pi;
-                let r2 = rij.norm_squared();
-                let r = r2.sqrt();
-                let wn = kernel(r, self.nd.re);
-                if wn > 0.0 {
-                    div += divergence_pair(&(self.p.vel[j] - ui), &rij, r2, wn);
-                }
+                div += divergence_pair(&(self.p.vel[j] - ui), &rij, rij.norm_squared(), wn);
+            }
+            for &j in self.nbrs.of(i) {
+                let j = j as usize;
                 let idx = self.ppe_index[j];
                 if idx == -2 {
                     continue;
                 }
-                let wl = kernel(r, self.lap.re);
+                let wl = kernel((self.p.pos[j] - pi).norm(), self.lap.re);
                 if wl > 0.0 {
                     let a = lapf * wl;
                     diag += a;
@@ -512,7 +532,8 @@ impl<'p> Fluid<'p> {
         let t_ops = Instant::now();
         let gfac = d / self.nd.n0;
         let q = self.wall_moment(n_owned, pose_new);
-        let (mut ke, mut pe, mut vmax): (f64, f64, f64) = (0.0, 0.0, 0.0);
+        let (mut ke, mut pe, mut vmax, mut amax): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+        let u_old = &self.u_old;
         let mut xsum = 0.0;
         let mass = prm.mass();
         let mut counts = (0u64, 0u64, 0u64);
@@ -531,35 +552,36 @@ impl<'p> Fluid<'p> {
             }
             let (pi, p_i) = (self.p.pos[i], self.p.pressure[i]);
             let koshizuka = prm.gradient == GradientModel::Koshizuka;
+            let (js, ws) = self.near.of(i);
             let pmin = if koshizuka {
-                self.nbrs
-                    .of(i)
-                    .iter()
-                    .filter(|&&j| (self.p.pos[j as usize] - pi).norm() < self.nd.re)
+                js.iter()
                     .map(|&j| self.p.pressure[j as usize])
                     .fold(p_i, f64::min)
             } else {
                 0.0
             };
             let mut grad = Vec3::zeros();
-            for &j in self.nbrs.of(i) {
+            for (&j, &w) in js.iter().zip(ws) {
                 let j = j as usize;
                 let rij = self.p.pos[j] - pi;
-                let r2 = rij.norm_squared();
-                let w = kernel(r2.sqrt(), self.nd.re);
-                if w > 0.0 {
-                    let psum = if koshizuka {
-                        self.p.pressure[j] - pmin
-                    } else {
-                        self.p.pressure[j] + p_i
-                    };
-                    grad += gradient_pair(&rij, r2, psum, w);
-                }
+                let psum = if koshizuka {
+                    self.p.pressure[j] - pmin
+                } else {
+                    self.p.pressure[j] + p_i
+                };
+                grad += gradient_pair(&rij, rij.norm_squared(), psum, w);
             }
             grad *= gfac;
-            let unew = self.ustar[i] - grad * (dt / rho);
-            self.p.pos[i] += (unew - self.ustar[i]) * dt;
-            self.p.vel[i] = unew;
+            // Stored, not applied: every gradient is evaluated at r*.
+            self.u_new[i] = self.ustar[i] - grad * (dt / rho);
+            amax = amax.max((self.u_new[i] - u_old[i]).norm_squared());
+        }
+        for i in 0..n_owned {
+            if self.p.kind[i] == Kind::Fluid {
+                let unew = self.u_new[i];
+                self.p.pos[i] += (unew - self.ustar[i]) * dt;
+                self.p.vel[i] = unew;
+            }
         }
         report.operators_s += t_ops.elapsed().as_secs_f64();
 
@@ -615,6 +637,7 @@ impl<'p> Fluid<'p> {
         report.kinetic_energy = domain.sum_f64(ke);
         report.potential_energy = domain.sum_f64(pe);
         report.max_speed = domain.max_f64(vmax.sqrt());
+        report.max_accel = domain.max_f64(amax.sqrt() / dt);
         report.fluid = domain.sum_u64(counts.0);
         report.wall = domain.sum_u64(counts.1);
         report.surface = domain.sum_u64(counts.2);

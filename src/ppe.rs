@@ -116,6 +116,16 @@ pub struct PpeSolver<'p> {
     solves_since_setup: usize,
     dump: Option<DumpPlan>,
     solves: u64,
+    last: Option<LastMatrix<'p>>,
+    /// Solves that refilled the previous matrix (unchanged sparsity on every rank).
+    pub pattern_reused: u64,
+}
+
+struct LastMatrix<'p> {
+    matrix: Matrix<'p>,
+    first_row: usize,
+    row_start: std::vec::Vec<usize>,
+    cols: std::vec::Vec<PetscInt>,
 }
 
 /// `-mps_dump_ppe DIR -mps_dump_ppe_every K`: every K-th system (matrix, right-hand side and initial
@@ -173,6 +183,8 @@ impl<'p> PpeSolver<'p> {
             solves_since_setup: 0,
             dump,
             solves: 0,
+            last: None,
+            pattern_reused: 0,
         })
     }
 
@@ -192,18 +204,39 @@ impl<'p> PpeSolver<'p> {
         let n = sys.rows();
         let lo = sys.first_row as PetscInt;
         let hi = (sys.first_row + n) as PetscInt;
-        let mut diag = vec![0 as PetscInt; n];
-        let mut off = vec![0 as PetscInt; n];
-        for r in 0..n {
-            for &c in &sys.cols[sys.row_start[r]..sys.row_start[r + 1]] {
-                if c >= lo && c < hi {
-                    diag[r] += 1;
-                } else {
-                    off[r] += 1;
+        // The previous matrix is refilled when every rank's sparsity pattern is unchanged (still water,
+        // slow flow); otherwise a new one is preallocated exactly.
+        let same = self.last.as_ref().is_some_and(|l| {
+            l.first_row == sys.first_row && l.row_start == sys.row_start && l.cols == sys.cols
+        });
+        let all_same = {
+            use mpi::traits::CommunicatorCollectives;
+            let mut any_changed = 0u8;
+            comm.all_reduce_into(
+                &u8::from(!same),
+                &mut any_changed,
+                mpi::collective::SystemOperation::max(),
+            );
+            any_changed == 0
+        };
+        let mut a = match self.last.take() {
+            Some(l) if all_same => l.matrix,
+            _ => {
+                let mut diag = vec![0 as PetscInt; n];
+                let mut off = vec![0 as PetscInt; n];
+                for r in 0..n {
+                    for &c in &sys.cols[sys.row_start[r]..sys.row_start[r + 1]] {
+                        if c >= lo && c < hi {
+                            diag[r] += 1;
+                        } else {
+                            off[r] += 1;
+                        }
+                    }
                 }
+                Matrix::new_aij(self.petsc, comm, &diag, &off)?
             }
-        }
-        let mut a = Matrix::new_aij(self.petsc, comm, &diag, &off)?;
+        };
+        self.pattern_reused += u64::from(all_same);
         for r in 0..n {
             let (s, e) = (sys.row_start[r], sys.row_start[r + 1]);
             a.set_row(lo + r as PetscInt, &sys.cols[s..e], &sys.vals[s..e])?;
@@ -236,6 +269,12 @@ impl<'p> PpeSolver<'p> {
         let stats = self.ksp.solve(&b, &mut x)?;
         let t3 = Instant::now();
         x.with_slice(|s| solution[..n].copy_from_slice(s))?;
+        self.last = Some(LastMatrix {
+            matrix: a,
+            first_row: sys.first_row,
+            row_start: sys.row_start.clone(),
+            cols: sys.cols.clone(),
+        });
         let out = PpeStats {
             iterations: stats.iterations,
             residual: stats.residual,

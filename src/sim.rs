@@ -85,6 +85,8 @@ pub struct RunSummary {
     pub mean_halo_s: f64,
     pub mean_step_s: f64,
     pub mean_iterations: f64,
+    /// Steps whose PPE matrix refilled the previous one (same sparsity on every rank).
+    pub pattern_reused: u64,
 }
 
 pub struct RunOptions {
@@ -143,6 +145,9 @@ pub fn run(
         let mut f = Fluid::new(params, case, particles, layers, ppe);
         // -mps_reorder_every K sorts the owned particles by cell every K steps. Off by default: the
         // lattice order is already cell-local and sorting measured slower (README "fast step").
+        f.skip_far_walls = !petsc
+            .has_option("-mps_no_scene_skip")
+            .map_err(PpeError::from)?;
         if let Some(k) = petsc.option_value("-mps_reorder_every").map_err(PpeError::from)? {
             f.reorder_every = k.parse().unwrap_or(0);
         }
@@ -308,6 +313,7 @@ pub fn run(
         mean_halo_s: sums.halo_s / n,
         mean_step_s: sum_wall / n,
         mean_iterations: sums.ppe.iterations as f64 / n,
+        pattern_reused: fluid.as_ref().map_or(0, |f| f.ppe_pattern_reused()),
     })
 }
 

@@ -167,6 +167,9 @@ pub struct Fluid<'p> {
     u_new: Vec<Vec3>,
     /// Owned particles are sorted by cell every this many steps (0 = never), for memory locality.
     pub reorder_every: u64,
+    /// Leave boundary particles far from any fluid out of the lists and the PPE (off only to measure
+    /// what it saves: -mps_no_scene_skip).
+    pub skip_far_walls: bool,
     nbrs: NeighborList,
     /// Pairs within the number-density radius at r*, with their kernel weights.
     near: WeightedList,
@@ -206,6 +209,7 @@ impl<'p> Fluid<'p> {
             u_old: Vec::new(),
             u_new: Vec::new(),
             reorder_every: 0,
+            skip_far_walls: true,
             nbrs: NeighborList::default(),
             near: WeightedList::default(),
             sys: PpeSystem::default(),
@@ -225,6 +229,10 @@ impl<'p> Fluid<'p> {
         }
     }
 
+    pub fn ppe_pattern_reused(&self) -> u64 {
+        self.ppe.pattern_reused
+    }
+
     pub fn ppe_types(&self) -> Result<(String, String), PpeError> {
         self.ppe.types()
     }
@@ -232,6 +240,11 @@ impl<'p> Fluid<'p> {
     /// Boundary particles within two cells of a cell holding fluid: the rest of the tank (the 3D front and
     /// back walls above the water, say) is left out of the neighbour search and the PPE.
     fn mark_scene(&mut self, cell: f64) {
+        if !self.skip_far_walls {
+            self.in_scene.clear();
+            self.in_scene.resize(self.p.len(), true);
+            return;
+        }
         let p = &self.p;
         let dim = self.params.dim;
         let grid = Grid::covering(&p.pos, |_| true, cell, dim);
@@ -492,6 +505,7 @@ impl<'p> Fluid<'p> {
                 }
             }
             row[0].1 = diag;
+            row.sort_unstable_by_key(|e| e.0);
             div *= d / self.nd.n0;
             let compress = (self.number_density[i] - self.nd.n0) / self.nd.n0;
             let b = (1.0 - prm.gamma) * rho / dt * div - prm.gamma * rho / (dt * dt) * compress;

@@ -697,20 +697,25 @@ impl<'p> Fluid<'p> {
     fn collide(&mut self, n_owned: usize, dt: f64) {
         const RESTITUTION: f64 = 0.2;
         let rc = self.params.collision_distance;
-        let before = self.p.vel.clone();
+        // The velocities before any collision, in a buffer kept across steps.
+        self.u_old.clear();
+        self.u_old.extend_from_slice(&self.p.vel);
+        let before = &self.u_old;
         for i in 0..n_owned {
             if self.p.kind[i] != Kind::Fluid {
                 continue;
             }
             let pi = self.p.pos[i];
             let mut du = Vec3::zeros();
-            for &j in self.nbrs.of(i) {
+            // Candidates from the number-density pairs at r*: rc is well inside that radius.
+            for &j in self.near.of(i).0 {
                 let j = j as usize;
                 let rij = self.p.pos[j] - pi;
-                let r = rij.norm();
-                if r >= rc || r == 0.0 {
+                let r2 = rij.norm_squared();
+                if r2 >= rc * rc || r2 == 0.0 {
                     continue;
                 }
+                let r = r2.sqrt();
                 let n = rij / r;
                 let approach = (before[i] - before[j]).dot(&n);
                 if approach <= 0.0 {

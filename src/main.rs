@@ -179,7 +179,9 @@ fn dispatch(
             repeat,
         } => {
             if files.is_empty() {
-                anyhow::bail!("ppe-bench: no system files given (write them with -mps_dump_ppe DIR)");
+                anyhow::bail!(
+                    "ppe-bench: no system files given (write them with -mps_dump_ppe DIR)"
+                );
             }
             let opts = mps_petsc::ppe_bench::BenchOptions {
                 files: files.clone(),

@@ -117,6 +117,9 @@ pub struct PpeSolver<'p> {
     dump: Option<DumpPlan>,
     solves: u64,
     last: Option<LastMatrix<'p>>,
+    /// PETSc 3.18's MatConvert to hypre crashes on a refilled matrix (MAT_REUSE_MATRIX), so with
+    /// PCHYPRE every step gets a new matrix.
+    refill_ok: bool,
     /// Solves that refilled the previous matrix (unchanged sparsity on every rank).
     pub pattern_reused: u64,
 }
@@ -154,22 +157,26 @@ impl<'p> PpeSolver<'p> {
             ..KspSettings::default()
         };
         let ksp = Ksp::new(petsc, comm, &settings)?;
+        let refill_ok = ksp.types()?.1 != "hypre";
         let check_mallocs = petsc.has_option("-mps_check_mallocs")?;
         let dump = petsc.option_value("-mps_dump_ppe")?.map(|dir| DumpPlan {
             dir: dir.into(),
             every: 1,
         });
-        let dump = match (dump, petsc.option_value("-mps_dump_ppe_every")?) {
-            (Some(mut d), Some(k)) => {
-                d.every = k.parse::<u64>().ok().filter(|&k| k > 0).ok_or_else(|| {
-                    PetscError::Usage {
-                        message: format!("-mps_dump_ppe_every {k}: expected a positive integer"),
-                    }
-                })?;
-                Some(d)
-            }
-            (d, _) => d,
-        };
+        let dump =
+            match (dump, petsc.option_value("-mps_dump_ppe_every")?) {
+                (Some(mut d), Some(k)) => {
+                    d.every = k.parse::<u64>().ok().filter(|&k| k > 0).ok_or_else(|| {
+                        PetscError::Usage {
+                            message: format!(
+                                "-mps_dump_ppe_every {k}: expected a positive integer"
+                            ),
+                        }
+                    })?;
+                    Some(d)
+                }
+                (d, _) => d,
+            };
         if let Some(d) = &dump {
             std::fs::create_dir_all(&d.dir).map_err(|e| PetscError::Usage {
                 message: format!("-mps_dump_ppe {}: {e}", d.dir.display()),
@@ -184,6 +191,7 @@ impl<'p> PpeSolver<'p> {
             dump,
             solves: 0,
             last: None,
+            refill_ok,
             pattern_reused: 0,
         })
     }
@@ -206,9 +214,10 @@ impl<'p> PpeSolver<'p> {
         let hi = (sys.first_row + n) as PetscInt;
         // The previous matrix is refilled when every rank's sparsity pattern is unchanged (still water,
         // slow flow); otherwise a new one is preallocated exactly.
-        let same = self.last.as_ref().is_some_and(|l| {
-            l.first_row == sys.first_row && l.row_start == sys.row_start && l.cols == sys.cols
-        });
+        let same = self.refill_ok
+            && self.last.as_ref().is_some_and(|l| {
+                l.first_row == sys.first_row && l.row_start == sys.row_start && l.cols == sys.cols
+            });
         let all_same = {
             use mpi::traits::CommunicatorCollectives;
             let mut any_changed = 0u8;

@@ -148,7 +148,10 @@ pub fn run(
         f.skip_far_walls = !petsc
             .has_option("-mps_no_scene_skip")
             .map_err(PpeError::from)?;
-        if let Some(k) = petsc.option_value("-mps_reorder_every").map_err(PpeError::from)? {
+        if let Some(k) = petsc
+            .option_value("-mps_reorder_every")
+            .map_err(PpeError::from)?
+        {
             f.reorder_every = k.parse().unwrap_or(0);
         }
         // The level in the world frame: the highest fluid particle centre plus l0/2.

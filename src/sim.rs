@@ -202,6 +202,7 @@ pub fn run(
         let mut dt = case.numerics.dt;
         if case.numerics.dt_policy == DtPolicy::Cfl {
             dt = dt_controller.next(case, dt_bound, step, t)?;
+            dt_controller.last_dt = dt;
         }
         dt = dt.min(end - t).max(1e-12);
 
@@ -331,11 +332,14 @@ fn accumulate(sum: &mut StepReport, r: &StepReport) {
 }
 
 /// The CFL policy: dt = min(cfl l0 / v_max, 0.25 sqrt(l0 / a_max), 0.25 l0^2 / nu, the roll-ODE bound,
-/// dt_max), from the last step's maxima (identical on every rank: they are reduced in the step).
+/// dt_max, 1.1 x the last dt), from the last step's maxima (identical on every rank: they are reduced in the step).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct DtController {
     pub v_max: f64,
     pub a_max: f64,
+    /// The last step taken; dt grows by at most 10% a step from the case's dt, so the start and the
+    /// recovery after an impact are not taken in one jump.
+    pub last_dt: f64,
 }
 
 impl DtController {
@@ -350,7 +354,17 @@ impl DtController {
         let cfl = bound(case.numerics.cfl * l0, self.v_max);
         let force = 0.25 * bound(l0, self.a_max).sqrt();
         let visc = bound(0.25 * l0 * l0, case.fluid.kinematic_viscosity);
-        let dt = cfl.min(force).min(visc).min(ode_bound).min(case.dt_max());
+        let grow = if self.last_dt > 0.0 {
+            1.1 * self.last_dt
+        } else {
+            case.numerics.dt
+        };
+        let dt = cfl
+            .min(force)
+            .min(visc)
+            .min(ode_bound)
+            .min(case.dt_max())
+            .min(grow);
         if dt < case.numerics.dt_min {
             return Err(SimError::Step {
                 step,

@@ -141,6 +141,9 @@ pub struct StepReport {
     pub rebuilt_lists: bool,
     /// World-frame horizontal offset of the fluid's centroid from the roll axis, m.
     pub fluid_x_c: f64,
+    /// Check on q_fluid from momentum: -(dL/dt) + the moment of the fluid's weight, N m (L the fluid's
+    /// angular momentum about the axis). It holds every force on the fluid: pressure, collisions, viscosity.
+    pub q_fluid_momentum: f64,
 }
 
 pub struct Fluid<'p> {
@@ -329,6 +332,7 @@ impl<'p> Fluid<'p> {
         let n_owned = self.p.n_owned;
 
         report.neighbors_s += self.build_lists();
+        let l_start = self.angular_momentum(pose_new);
 
         // Predictor: viscosity and gravity at r^n.
         let t_ops = Instant::now();
@@ -547,7 +551,6 @@ impl<'p> Fluid<'p> {
         let gfac = d / self.nd.n0;
         let q = self.wall_moment(n_owned, pose_new);
         let (mut ke, mut pe, mut vmax, mut amax): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
-        let u_old = &self.u_old;
         let mut xsum = 0.0;
         let mass = prm.mass();
         let mut counts = (0u64, 0u64, 0u64);
@@ -588,7 +591,7 @@ impl<'p> Fluid<'p> {
             grad *= gfac;
             // Stored, not applied: every gradient is evaluated at r*.
             self.u_new[i] = self.ustar[i] - grad * (dt / rho);
-            amax = amax.max((self.u_new[i] - u_old[i]).norm_squared());
+            amax = amax.max((self.u_new[i] - self.u_old[i]).norm_squared());
         }
         for i in 0..n_owned {
             if self.p.kind[i] == Kind::Fluid {
@@ -656,7 +659,24 @@ impl<'p> Fluid<'p> {
         report.wall = domain.sum_u64(counts.1);
         report.surface = domain.sum_u64(counts.2);
         report.fluid_x_c = domain.sum_f64(xsum) / (report.fluid.max(1) as f64);
+        let dl = domain.sum_f64(self.angular_momentum(pose_new) - l_start);
+        // Moment of the weight: sum m (x - c_x) (-g) about z.
+        let weight = -mass * prm.gravity * domain.sum_f64(xsum);
+        report.q_fluid_momentum = -dl / dt + weight;
         Ok(report)
+    }
+
+    /// Angular momentum about the roll axis (z) of the owned fluid particles.
+    fn angular_momentum(&self, pose: &Pose) -> f64 {
+        let m = self.params.mass();
+        let c = pose.center;
+        (0..self.p.n_owned)
+            .filter(|&i| self.p.kind[i] == Kind::Fluid)
+            .map(|i| {
+                let (r, v) = (self.p.pos[i] - c, self.p.vel[i]);
+                m * (r.x * v.y - r.y * v.x)
+            })
+            .sum()
     }
 
     /// Moment about the roll axis of the fluid's pressure on the wetted inner walls (README "fluid moment"):

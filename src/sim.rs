@@ -299,9 +299,6 @@ pub fn run(
     if let Some(s) = series {
         s.finish()?;
     }
-    if root && !xdmf.is_empty() {
-        io::write_xdmf(out, &xdmf)?;
-    }
     let n = step.max(1) as f64;
     Ok(RunSummary {
         steps: step,
@@ -434,5 +431,21 @@ fn write_snapshot(
         n_particles: total,
         dim,
     });
+    // Rewritten (atomically) after every snapshot, so an interrupted run still has a valid index of its
+    // complete snapshots. Only rank 0 writes; all ranks agree on the outcome so none is left waiting.
+    let local = if domain.rank() == 0 {
+        io::write_xdmf(dir, xdmf).err()
+    } else {
+        None
+    };
+    if domain.any(local.is_some()) {
+        return Err(match local {
+            Some(e) => SimError::Io(e),
+            None => SimError::OutputDir {
+                dir: dir.display().to_string(),
+                reason: "rank 0 could not write the XDMF index".into(),
+            },
+        });
+    }
     Ok(())
 }

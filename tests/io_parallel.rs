@@ -363,7 +363,7 @@ fn snapshot_two_ranks_and_xdmf() {
         let expected = match number_type.as_str() {
             "Float" => hdf5::types::TypeDescriptor::Float(hdf5::types::FloatSize::U8),
             "UChar" => hdf5::types::TypeDescriptor::Unsigned(hdf5::types::IntSize::U1),
-            "UInt" => hdf5::types::TypeDescriptor::Unsigned(hdf5::types::IntSize::U8),
+            "Int" => hdf5::types::TypeDescriptor::Integer(hdf5::types::IntSize::U8),
             other => panic!("unexpected NumberType {other}"),
         };
         assert_eq!(descr, expected, "{file}:{dataset} type");

@@ -307,7 +307,8 @@ fn create_datasets(
             file.new_dataset::<u8>()
                 .shape([total])
                 .create(DATASETS[5])?,
-            file.new_dataset::<u64>()
+            // Signed: ParaView's XDMF readers have no 64-bit unsigned type (ids stay below 2^63).
+            file.new_dataset::<i64>()
                 .shape([total])
                 .create(DATASETS[6])?,
         ];
@@ -343,7 +344,8 @@ fn write_local(
         write_column(&sets[3], data.number_density, rows.clone())?;
         write_column(&sets[4], data.kind, rows.clone())?;
         write_column(&sets[5], data.free_surface, rows.clone())?;
-        write_column(&sets[6], data.id, rows.clone())
+        let id: Vec<i64> = data.id.iter().map(|&v| v as i64).collect();
+        write_column(&sets[6], &id, rows.clone())
     };
     write().map_err(h5_err(tmp))
 }
@@ -441,7 +443,12 @@ pub fn read_snapshot(path: &Path) -> Result<SnapshotOwned> {
         number_density: raw_f64(read("number_density", vec![n])?)?,
         kind: raw_u8(read("kind", vec![n])?)?,
         free_surface: raw_u8(read("free_surface", vec![n])?)?,
-        id: read("id", vec![n])?.read_raw::<u64>().map_err(err())?,
+        id: read("id", vec![n])?
+            .read_raw::<i64>()
+            .map_err(err())?
+            .into_iter()
+            .map(|v| v as u64)
+            .collect(),
     })
 }
 

@@ -43,7 +43,8 @@ const ATTRIBUTES: [(&str, &str, &str, u8, bool); 6] = [
     ("number_density", "Scalar", "Float", 8, false),
     ("kind", "Scalar", "UChar", 1, false),
     ("free_surface", "Scalar", "UChar", 1, false),
-    ("id", "Scalar", "UInt", 8, false),
+    // Stored as i64: ParaView's XDMF2 reader has no UInt of precision 8.
+    ("id", "Scalar", "Int", 8, false),
 ];
 
 /// Builds the XDMF document text.

@@ -13,6 +13,8 @@ pub mod particles;
 pub mod petsc;
 pub mod ppe;
 pub mod ppe_bench;
+pub mod probes;
+pub mod progress;
 pub mod report;
 pub mod roll;
 pub mod selftest;

@@ -9,6 +9,7 @@ use crate::motion::{Motion, MotionSample};
 use crate::particles::{build_lattice, Kind};
 use crate::petsc::Petsc;
 use crate::ppe::{PpeError, PpeSolver};
+use crate::progress::{self, Progress};
 use crate::step::{Fluid, FluidParams, StepError, StepReport};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -184,7 +185,7 @@ pub fn run(
     let mut sum_wall = 0.0;
     let end = case.numerics.end_time;
     let dt_bound = motion.dt_bound();
-    let mut last_report = Instant::now();
+    let mut progress = Progress::new(root && !opts.quiet, end);
     let mut n_fluid = 0;
     let mut pending_motion = [0.0; MotionSample::LEN];
     let mut dt_controller = DtController::default();
@@ -281,19 +282,14 @@ pub fn run(
                 next_snapshot += snap_dt;
             }
         }
-        if root && !opts.quiet && last_report.elapsed().as_secs_f64() > 5.0 {
-            last_report = Instant::now();
-            let el = wall0.elapsed().as_secs_f64();
-            let eta = el / t * (end - t);
-            eprintln!(
-                "t = {t:.4}/{end:.3} s  step {step}  {:.1} steps/s  {:.1} s wall per s  ETA {eta:.0} s  PPE its {}  phi {:.3} deg",
-                step as f64 / el,
-                el / t,
-                report.ppe.iterations,
-                sample.phi.to_degrees()
-            );
-        }
+        progress.update(progress::Sample {
+            t,
+            step,
+            ppe_iterations: report.ppe.iterations,
+            phi: sample.phi,
+        });
     }
+    progress.finish();
     let _ = pose;
 
     if let Some(s) = series {

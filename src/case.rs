@@ -388,6 +388,9 @@ pub struct Case {
     pub output: OutputSpec,
     #[serde(default)]
     pub solver: SolverSpec,
+    /// Pressure probes and wave gauges (`[[probes]]`), see probes.rs.
+    #[serde(default)]
+    pub probes: Vec<crate::probes::ProbeSpec>,
     /// Directory of the case file; data paths are relative to it.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -705,7 +708,7 @@ impl Case {
                 return Err(self.bad(key, format!("{v:?} is not a PETSc type name")));
             }
         }
-        Ok(())
+        crate::probes::validate(self)
     }
 
     fn validate_signal(&self, key: &str, s: &SignalSpec) -> Result<(), CaseError> {

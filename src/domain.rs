@@ -617,6 +617,20 @@ impl Domain {
         r
     }
 
+    /// Element-wise sum over ranks, in place (the same length on every rank).
+    pub fn sum_f64s(&self, v: &mut [f64]) {
+        let send = v.to_vec();
+        self.comm
+            .all_reduce_into(&send[..], v, SystemOperation::sum());
+    }
+
+    /// Element-wise maximum over ranks, in place (the same length on every rank).
+    pub fn max_f64s(&self, v: &mut [f64]) {
+        let send = v.to_vec();
+        self.comm
+            .all_reduce_into(&send[..], v, SystemOperation::max());
+    }
+
     pub fn sum_u64(&self, v: u64) -> u64 {
         let mut r = 0u64;
         self.comm

@@ -311,6 +311,16 @@ fn print_summary(c: &Case) -> anyhow::Result<()> {
             "off".into()
         }
     );
+    for p in &c.probes {
+        println!(
+            "  probe {}: {:?} in the {:?} frame at {:?} m -> column {}",
+            p.name,
+            p.kind,
+            p.frame,
+            p.position,
+            p.column()
+        );
+    }
     println!(
         "  solver: {} + {}, rtol {}, max {} iterations, initial guess {:?}",
         c.solver.ksp_type,

@@ -9,6 +9,7 @@ use crate::motion::{Motion, MotionSample};
 use crate::particles::{build_lattice, Kind};
 use crate::petsc::Petsc;
 use crate::ppe::{PpeError, PpeSolver};
+use crate::probes::Probes;
 use crate::progress::{self, Progress};
 use crate::step::{Fluid, FluidParams, StepError, StepReport};
 use std::path::{Path, PathBuf};
@@ -168,7 +169,9 @@ pub fn run(
         fluid = Some(f);
     }
 
-    let columns = series_columns(case.output.surge_front);
+    let probes = Probes::from_case(case, fluid.as_ref().map_or(0.0, |f| f.lap.re));
+    let mut columns = series_columns(case.output.surge_front);
+    columns.extend(probes.columns());
     let mut series = if root {
         Some(SeriesWriter::create(out, columns.clone())?)
     } else {
@@ -239,8 +242,14 @@ pub fn run(
         accumulate(&mut sums, &report);
         sum_wall += wall_step;
 
+        let row_due = step.is_multiple_of(case.output.series_every as u64);
+        // Collective (every rank evaluates), only on the steps that write a row.
+        let probe_values = match fluid.as_ref() {
+            Some(f) if row_due && !probes.is_empty() => probes.evaluate(&domain, &f.p, &pose_new),
+            _ => probes.dry(),
+        };
         if let Some(s) = series.as_mut() {
-            if step.is_multiple_of(case.output.series_every as u64) {
+            if row_due {
                 let mut row = vec![
                     t,
                     dt,
@@ -273,6 +282,7 @@ pub fn run(
                 if case.output.surge_front {
                     row.push(front);
                 }
+                row.extend_from_slice(&probe_values);
                 s.push(&row)?;
             }
         }

@@ -438,7 +438,7 @@ impl Curve {
 }
 
 /// Registers DejaVu Sans as "sans-serif" for plotters' ab_glyph text rendering, once per process.
-fn ensure_font() -> Result<(), AnalysisError> {
+pub(crate) fn ensure_font() -> Result<(), AnalysisError> {
     static FONT: OnceLock<Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
         let bytes = std::fs::read(FONT_PATH).map_err(|e| e.to_string())?;
@@ -454,14 +454,14 @@ fn ensure_font() -> Result<(), AnalysisError> {
     })
 }
 
-fn with_suffix(stem: &Path, ext: &str) -> PathBuf {
+pub(crate) fn with_suffix(stem: &Path, ext: &str) -> PathBuf {
     let mut s = stem.as_os_str().to_owned();
     s.push(".");
     s.push(ext);
     PathBuf::from(s)
 }
 
-const COLORS: [RGBColor; 6] = [
+pub(crate) const COLORS: [RGBColor; 6] = [
     RGBColor(0, 0, 0),
     RGBColor(214, 39, 40),
     RGBColor(31, 119, 180),

@@ -80,6 +80,42 @@ pub enum Command {
         #[arg(long, default_value_t = 3)]
         repeat: usize,
     },
+    /// Plot columns of any CSV table (header row; numeric x and y columns) to FILE_STEM.png and .svg,
+    /// optionally one curve per distinct value of a label column (text or numbers).
+    Plot {
+        /// The table (CSV with a header row).
+        table: PathBuf,
+        /// Column on the x axis.
+        #[arg(long)]
+        x: String,
+        /// Column(s) on the y axis (repeatable).
+        #[arg(long, required = true)]
+        y: Vec<String>,
+        /// One curve per distinct value of this column.
+        #[arg(long)]
+        label: Option<String>,
+        /// Logarithmic x axis (non-positive x left out).
+        #[arg(long)]
+        logx: bool,
+        /// Logarithmic y axis (non-positive y left out).
+        #[arg(long)]
+        logy: bool,
+        #[arg(long, value_enum, default_value_t = crate::plot::PlotStyle::Lines)]
+        style: crate::plot::PlotStyle,
+        /// Output path without extension (default: TABLE without .csv, '_', the y columns).
+        #[arg(long, value_name = "FILE_STEM")]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        title: Option<String>,
+        /// x axis label (default: the column name).
+        #[arg(long)]
+        xlabel: Option<String>,
+        /// y axis label (default: the column names).
+        #[arg(long)]
+        ylabel: Option<String>,
+    },
+    /// Print the table of every case key with its unit and default (the README's table).
+    Keys,
     /// Installation check: solves 2D and 3D Poisson problems with a known solution through PETSc.
     Selftest {
         /// Grid points per direction.
@@ -118,10 +154,12 @@ pub fn split_args(args: &[String]) -> (Vec<String>, Vec<String>) {
             ours.push(a.clone());
         }
     }
-    const SUBCOMMANDS: [&str; 7] = [
+    const SUBCOMMANDS: [&str; 9] = [
         "run",
         "check",
         "analyze",
+        "plot",
+        "keys",
         "selftest",
         "ppe-bench",
         "help",

@@ -31,6 +31,48 @@ fn main() -> ExitCode {
             }
         };
     }
+    if let Command::Plot {
+        table,
+        x,
+        y,
+        label,
+        logx,
+        logy,
+        style,
+        out,
+        title,
+        xlabel,
+        ylabel,
+    } = &cli.command
+    {
+        let req = mps_petsc::plot::PlotRequest {
+            table: table.clone(),
+            x: x.clone(),
+            ys: y.clone(),
+            label: label.clone(),
+            logx: *logx,
+            logy: *logy,
+            style: *style,
+            out: out.clone(),
+            title: title.clone(),
+            xlabel: xlabel.clone(),
+            ylabel: ylabel.clone(),
+        };
+        return match mps_petsc::plot::plot_table(&req) {
+            Ok([png, svg]) => {
+                println!("plot: {}, {}", png.display(), svg.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
+    if let Command::Keys = cli.command {
+        print!("{}", mps_petsc::keys::markdown_table());
+        return ExitCode::SUCCESS;
+    }
     let Some(universe) = mpi::initialize() else {
         eprintln!("error: MPI could not be initialized");
         return ExitCode::FAILURE;
@@ -205,7 +247,9 @@ fn dispatch(
             }
             Ok(())
         }
-        Command::Analyze { .. } => unreachable!("handled before MPI"),
+        Command::Analyze { .. } | Command::Plot { .. } | Command::Keys => {
+            unreachable!("handled before MPI")
+        }
     }
 }
 

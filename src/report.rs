@@ -113,5 +113,64 @@ pub fn analyze(cmd: &Command) -> anyhow::Result<()> {
     let stem = outdir.join("roll");
     plot_roll(&stem, &curves, "Roll angle")?;
     println!("plot: {}.png, {}.svg", stem.display(), stem.display());
+    plot_moments(outdir, &t, &q_fluid, &q_exc, omega, &he, &hf)?;
+    Ok(())
+}
+
+/// The fluid and excitation moments over the last full period of the run, against the phase t/T, with
+/// phase 0 at an upward zero crossing of the excitation's fundamental (the paper's Fig. 3): a fluid
+/// moment near 180 deg from the excitation is what reduces the roll. Writes moments.png and .svg.
+fn plot_moments(
+    outdir: &std::path::Path,
+    t: &[f64],
+    q_fluid: &[f64],
+    q_exc: &[f64],
+    omega: f64,
+    exc: &crate::analysis::Harmonic,
+    fluid: &crate::analysis::Harmonic,
+) -> anyhow::Result<()> {
+    let tau = 2.0 * std::f64::consts::PI;
+    let period = tau / omega;
+    let (t0, t_end) = (t[0], t[t.len() - 1]);
+    // Start of the last whole period that begins at a phase-0 instant: omega t + phase = 2 pi k.
+    let k = ((omega * t_end + exc.phase_rad) / tau).floor() - 1.0;
+    let start = (tau * k - exc.phase_rad) / omega;
+    if exc.amplitude.is_nan() || exc.amplitude <= 0.0 || !start.is_finite() || start < t0 {
+        println!("moments plot: skipped (no full period of the excitation in 0..{t_end:.2} s)");
+        return Ok(());
+    }
+    let window: Vec<usize> = (0..t.len())
+        .filter(|&i| t[i] >= start && t[i] <= start + period)
+        .collect();
+    let phase: Vec<f64> = window.iter().map(|&i| (t[i] - start) / period).collect();
+    let pick = |v: &[f64]| window.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+    let (qf, qe) = (pick(q_fluid), pick(q_exc));
+    // The fluid moment's fundamental (over the analysis window) shows its phase through the noise.
+    let fit: Vec<f64> = window
+        .iter()
+        .map(|&i| fluid.mean + fluid.amplitude * (omega * t[i] + fluid.phase_rad).sin())
+        .collect();
+    let lag = crate::analysis::wrap_deg_0_360((fluid.phase_rad - exc.phase_rad).to_degrees());
+    let curves = vec![
+        Curve::line("q_excitation", phase.clone(), qe),
+        Curve::line("q_fluid", phase.clone(), qf),
+        Curve::line(
+            format!("q_fluid fundamental ({lag:.0} deg from q_excitation)"),
+            phase,
+            fit,
+        ),
+    ];
+    let stem = outdir.join("moments");
+    crate::analysis::plot_xy(
+        &stem,
+        "phase t/T (0 at an upward zero crossing of the excitation)",
+        "moment about the axis (N m)",
+        &curves,
+        &format!(
+            "Moments over the period {start:.2}..{:.2} s (T = {period:.3} s)",
+            start + period
+        ),
+    )?;
+    println!("plot: {}.png, {}.svg", stem.display(), stem.display());
     Ok(())
 }

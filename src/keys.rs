@@ -1,0 +1,4 @@
+//! The case keys table (placeholder).
+pub fn markdown_table() -> String {
+    String::new()
+}

@@ -452,9 +452,12 @@ mod tests {
     }
 
     fn table(text: &str) -> Table {
+        // One file per call: the tests run in parallel threads of one process.
+        static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let dir = std::env::temp_dir().join(format!("mps_plot_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let p = dir.join("t.csv");
+        let p = dir.join(format!("t{n}.csv"));
         std::fs::write(&p, text).unwrap();
         Table::read(&p).unwrap()
     }
@@ -478,9 +481,12 @@ mod tests {
         let t = table("x,y\n0,1\n1,2\n10,-1\n");
         let mut r = req("x", &["y"], None);
         r.logx = true;
-        assert_eq!(curves(&t, &r).unwrap()[0].points, vec![(1.0, 2.0)]);
+        assert_eq!(
+            curves(&t, &r).unwrap()[0].points,
+            vec![(1.0, 2.0), (10.0, -1.0)]
+        );
         r.logy = true;
-        r.ys = vec!["y".into()];
+        assert_eq!(curves(&t, &r).unwrap()[0].points, vec![(1.0, 2.0)]);
         let t2 = table("x,y\n0,1\n-1,2\n");
         assert!(curves(&t2, &r)
             .unwrap_err()

@@ -21,7 +21,7 @@ fn paraview_type(number_type: &str, precision: usize) -> Option<TypeDescriptor> 
         ("Int", p) => size(p).map(TypeDescriptor::Integer),
         ("Char", 1) => Some(TypeDescriptor::Integer(IntSize::U1)),
         ("UChar", 1) => Some(TypeDescriptor::Unsigned(IntSize::U1)),
-        // No 64-bit unsigned: XDMF2 reads UInt of precision 1, 2 and 4 only.
+        // No 64-bit unsigned: ParaView 5.11's XDMF2 reader reads UInt of any precision as 32-bit.
         ("UInt", p @ (1 | 2 | 4)) => size(p).map(TypeDescriptor::Unsigned),
         _ => None,
     }

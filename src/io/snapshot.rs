@@ -307,7 +307,7 @@ fn create_datasets(
             file.new_dataset::<u8>()
                 .shape([total])
                 .create(DATASETS[5])?,
-            // Signed: ParaView's XDMF readers have no 64-bit unsigned type (ids stay below 2^63).
+            // Signed: ParaView's XDMF2 reader narrows UInt to 32 bits; Int 8 it reads as 64-bit (ids < 2^63).
             file.new_dataset::<i64>()
                 .shape([total])
                 .create(DATASETS[6])?,

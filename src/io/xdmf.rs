@@ -43,7 +43,7 @@ const ATTRIBUTES: [(&str, &str, &str, u8, bool); 6] = [
     ("number_density", "Scalar", "Float", 8, false),
     ("kind", "Scalar", "UChar", 1, false),
     ("free_surface", "Scalar", "UChar", 1, false),
-    // Stored as i64: ParaView's XDMF2 reader has no UInt of precision 8.
+    // Stored as i64: ParaView's XDMF2 reader (5.11) reads any UInt as 32-bit unsigned; Int 8 is a 64-bit long.
     ("id", "Scalar", "Int", 8, false),
 ];
 

@@ -68,13 +68,17 @@ impl Table {
             })
     }
 
-    /// A column as numbers; a field that is not a number is an error naming the line and column.
+    /// A column as numbers; an empty field is a missing value (NaN: the point is left out), any other
+    /// field that is not a number is an error naming the line and column.
     pub fn numeric(&self, name: &str) -> Result<Vec<f64>, AnalysisError> {
         let j = self.index(name)?;
         self.rows
             .iter()
             .zip(&self.lines)
             .map(|(r, &line)| {
+                if r[j].is_empty() {
+                    return Ok(f64::NAN);
+                }
                 r[j].parse::<f64>().map_err(|_| AnalysisError::Parse {
                     path: self.path.clone(),
                     line,
@@ -315,7 +319,8 @@ where
                 .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
                 .map_err(err)?;
         }
-        if style != PlotStyle::Lines {
+        // A lone point has no line: it gets a marker whatever the style.
+        if style != PlotStyle::Lines || pts.len() == 1 {
             chart
                 .draw_series(pts.iter().map(|p| Circle::new(*p, 4, color.filled())))
                 .map_err(err)?;
@@ -494,6 +499,12 @@ mod tests {
             .contains("no point"));
         let e = curves(&t, &req("x", &["z"], None)).unwrap_err().to_string();
         assert!(e.contains("no column 'z'") && e.contains("x, y"), "{e}");
+        // Empty fields are missing values (a failed run in a benchmark table).
+        let t4 = table("x,y\n1,\n2,3\n");
+        assert_eq!(
+            curves(&t4, &req("x", &["y"], None)).unwrap()[0].points,
+            vec![(2.0, 3.0)]
+        );
         let t3 = table("x,y\n1,abc\n");
         let e = curves(&t3, &req("x", &["y"], None))
             .unwrap_err()

@@ -556,7 +556,6 @@ impl<'p> Fluid<'p> {
         let mut counts = (0u64, 0u64, 0u64);
         let mut fault: Option<StepError> = None;
         // i indexes a dozen per-particle arrays of self; an iterator over one of them would not help.
-        #[allow(clippy::needless_range_loop)]
         for i in 0..n_owned {
             match self.p.kind[i] {
                 Kind::Fluid => counts.0 += 1,

@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 /// File name of the checkpoint inside the output directory.
 pub const CHECKPOINT_NAME: &str = "checkpoint.h5";
 /// Bumped when the layout changes; older files are refused with a clear message.
-pub const FORMAT_VERSION: u64 = 1;
+pub const FORMAT_VERSION: u64 = 2;
 
 /// Scalars of the run driver that a restart needs (the particles travel separately).
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -46,6 +46,8 @@ pub struct RunState {
     pub next_snapshot: f64,
     pub next_checkpoint: f64,
     pub xdmf: Vec<XdmfEntry>,
+    /// The CFL controller: the last step's largest speed and acceleration, and the last dt.
+    pub dt_controller: [f64; 3],
 }
 
 /// What [`read`] hands back to one rank.
@@ -341,6 +343,9 @@ fn write_tmp(tmp: &Path, c: &Contents) -> Result<(), IoError> {
     f64_attr("q_fluid", s.q_fluid)?;
     f64_attr("next_snapshot", s.next_snapshot)?;
     f64_attr("next_checkpoint", s.next_checkpoint)?;
+    f64_attr("dt_v_max", s.dt_controller[0])?;
+    f64_attr("dt_a_max", s.dt_controller[1])?;
+    f64_attr("dt_last", s.dt_controller[2])?;
     u64_attr("has_roll", u64::from(s.roll.is_some()))?;
     let roll = s.roll.unwrap_or([0.0; 3]);
     f64_attr("roll_phi", roll[0])?;
@@ -547,6 +552,11 @@ fn read_local(domain: &Domain, path: &Path, case: &Case) -> Result<Restored, Che
         next_snapshot: f64_attr("next_snapshot")?,
         next_checkpoint: f64_attr("next_checkpoint")?,
         xdmf,
+        dt_controller: [
+            f64_attr("dt_v_max")?,
+            f64_attr("dt_a_max")?,
+            f64_attr("dt_last")?,
+        ],
     };
 
     let counts = read_u64("rank_counts")?;

@@ -67,6 +67,48 @@ fn main() -> ExitCode {
             }
         };
     }
+    if let Command::Plot {
+        table,
+        x,
+        y,
+        label,
+        logx,
+        logy,
+        style,
+        out,
+        title,
+        xlabel,
+        ylabel,
+    } = &cli.command
+    {
+        let req = mps_petsc::plot::PlotRequest {
+            table: table.clone(),
+            x: x.clone(),
+            ys: y.clone(),
+            label: label.clone(),
+            logx: *logx,
+            logy: *logy,
+            style: *style,
+            out: out.clone(),
+            title: title.clone(),
+            xlabel: xlabel.clone(),
+            ylabel: ylabel.clone(),
+        };
+        return match mps_petsc::plot::plot_table(&req) {
+            Ok([png, svg]) => {
+                println!("plot: {}, {}", png.display(), svg.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
+    if let Command::Keys = cli.command {
+        print!("{}", mps_petsc::keys::markdown_table());
+        return ExitCode::SUCCESS;
+    }
     let Some(universe) = mpi::initialize() else {
         eprintln!("error: MPI could not be initialized");
         return ExitCode::FAILURE;
@@ -208,14 +250,15 @@ fn dispatch(
                     s.out_dir.display()
                 );
                 println!(
-                    "per step: {:.3} ms total; neighbours {:.3} ms, PPE assembly {:.3} ms, AMG setup {:.3} ms, solve {:.3} ms ({:.1} its), halo {:.3} ms",
+                    "per step: {:.3} ms total; neighbours {:.3} ms, PPE assembly {:.3} ms, AMG setup {:.3} ms, solve {:.3} ms ({:.1} its), halo {:.3} ms; matrix pattern reused in {:.0}% of steps",
                     1e3 * s.mean_step_s,
                     1e3 * s.mean_neighbors_s,
                     1e3 * s.mean_assembly_s,
                     1e3 * s.mean_setup_s,
                     1e3 * s.mean_solve_s,
                     s.mean_iterations,
-                    1e3 * s.mean_halo_s
+                    1e3 * s.mean_halo_s,
+                    100.0 * s.pattern_reused as f64 / s.steps.max(1) as f64
                 );
             }
             Ok(Outcome::Done)
@@ -291,7 +334,9 @@ fn dispatch(
             }
             Ok(Outcome::Done)
         }
-        Command::Analyze { .. } | Command::Audit { .. } => unreachable!("handled before MPI"),
+        Command::Analyze { .. } | Command::Plot { .. } | Command::Keys | Command::Audit { .. } => {
+            unreachable!("handled before MPI")
+        }
     }
 }
 
@@ -404,6 +449,16 @@ fn print_summary(c: &Case) -> anyhow::Result<()> {
         );
     } else {
         println!("  checkpoints: when a run stops early (--max-steps, a signal, a failure)");
+    }
+    for p in &c.probes {
+        println!(
+            "  probe {}: {:?} in the {:?} frame at {:?} m -> column {}",
+            p.name,
+            p.kind,
+            p.frame,
+            p.position,
+            p.column()
+        );
     }
     println!(
         "  solver: {} + {}, rtol {}, max {} iterations, initial guess {:?}",

@@ -11,6 +11,8 @@ use crate::motion::{Motion, MotionSample};
 use crate::particles::{build_lattice, BoundaryLayers, Kind, Particles};
 use crate::petsc::Petsc;
 use crate::ppe::{PpeError, PpeSolver};
+use crate::probes::Probes;
+use crate::progress::{self, Progress};
 use crate::step::{Fluid, FluidParams, StepError, StepReport};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -74,6 +76,7 @@ pub fn series_columns(surge_front: bool) -> Vec<String> {
         "q_excitation",
         "q_damp",
         "fluid_x_c",
+        "q_fluid_momentum",
         "imbalance",
         "wall_time",
         "t_neighbors",
@@ -109,6 +112,8 @@ pub struct RunSummary {
     pub interrupted: bool,
     /// The last checkpoint this run wrote.
     pub checkpoint: Option<PathBuf>,
+    /// Steps whose PPE matrix refilled the previous one (same sparsity on every rank).
+    pub pattern_reused: u64,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -207,6 +212,17 @@ pub fn run(
         let ppe = PpeSolver::new(petsc, domain.comm(), &case.solver, dim)?;
         let mut f = Fluid::new(params, case, particles, layers, ppe);
         f.inject = inject;
+        // -mps_reorder_every K sorts the owned particles by cell every K steps. Off by default: the
+        // lattice order is already cell-local and sorting measured slower (README "fast step").
+        f.skip_far_walls = !petsc
+            .has_option("-mps_no_scene_skip")
+            .map_err(PpeError::from)?;
+        if let Some(k) = petsc
+            .option_value("-mps_reorder_every")
+            .map_err(PpeError::from)?
+        {
+            f.reorder_every = k.parse().unwrap_or(0);
+        }
         // The level in the world frame: the highest fluid particle centre plus l0/2.
         let top =
             f.p.pos
@@ -220,7 +236,9 @@ pub fn run(
         fluid = Some(f);
     }
 
-    let columns = series_columns(case.output.surge_front);
+    let probes = Probes::from_case(case, fluid.as_ref().map_or(0.0, |f| f.lap.re));
+    let mut columns = series_columns(case.output.surge_front);
+    columns.extend(probes.columns());
     let mut series = match (root, restored.as_ref().and_then(|r| r.series.clone())) {
         (false, _) => None,
         (true, Some((cols, data))) => {
@@ -255,10 +273,12 @@ pub fn run(
     let mut next_checkpoint = ck_dt;
     let ck_path = out.join(checkpoint::CHECKPOINT_NAME);
     let mut last_checkpoint: Option<(u64, f64)> = None;
+    let mut restored_dt: Option<[f64; 3]> = None;
     if let Some(r) = restored {
         t = r.state.t;
         step = r.state.step;
         q_fluid = r.state.q_fluid;
+        restored_dt = Some(r.state.dt_controller);
         xdmf = r.state.xdmf;
         next_snapshot = r.state.next_snapshot;
         next_checkpoint = r.state.next_checkpoint;
@@ -271,17 +291,16 @@ pub fn run(
     let mut sum_wall = 0.0;
     let end = case.numerics.end_time;
     let dt_bound = motion.dt_bound();
-    let mut last_report = Instant::now();
+    let mut progress = Progress::new(root && !opts.quiet, end);
     let mut n_fluid = 0;
     let mut pending_motion = [0.0; MotionSample::LEN];
+    let mut dt_controller =
+        restored_dt.map_or_else(DtController::default, DtController::from_array);
 
     if let Some(f) = fluid.as_ref() {
         if snap_dt > 0.0 && !restarted {
             write_snapshot(&domain, f, out, xdmf.len(), t, step, &mut xdmf)?;
             next_snapshot += snap_dt;
-            if root {
-                io::write_xdmf_status(out, &xdmf, false)?;
-            }
         }
     }
 
@@ -314,56 +333,53 @@ pub fn run(
             next_snapshot,
             next_checkpoint,
             xdmf: Vec::new(),
+            dt_controller: dt_controller.to_array(),
         };
         pre_rows = series.as_ref().map_or(0, |s| s.len());
         let step_t0 = Instant::now();
         // Time step from the policy, the same on every rank.
         let mut dt = case.numerics.dt;
         if case.numerics.dt_policy == DtPolicy::Cfl {
-            if let Some(f) = fluid.as_mut() {
-                if Injection::fires(&inject, FaultKind::Dt, step, domain.rank()) {
-                    // Test-only: one particle at 1e6 m/s.
+            if let Some(i) = inject.filter(|i| i.kind == FaultKind::Dt && i.step == step) {
+                // Test-only: one particle at 1e6 m/s on the injecting rank; every rank takes part in
+                // the reduction, so the controller stays the same everywhere.
+                let here = Injection::fires(&Some(i), FaultKind::Dt, step, domain.rank());
+                if let (true, Some(f)) = (here, fluid.as_mut()) {
                     if let Some(i) = (0..f.p.n_owned).find(|&i| f.p.kind[i] == Kind::Fluid) {
                         f.p.vel[i].x = 1e6;
                     }
                 }
+                let v = domain.max_f64(if here { 1e6 } else { 0.0 });
+                dt_controller.v_max = dt_controller.v_max.max(v);
             }
-            let fastest = fastest_particle(&fluid, &domain);
-            let vmax = fastest.map_or(0.0, |l| l.value);
-            let cfl_dt = if vmax > 0.0 {
-                case.numerics.cfl * l0 / vmax
-            } else {
-                f64::INFINITY
-            };
-            let visc = if case.fluid.kinematic_viscosity > 0.0 {
-                0.25 * l0 * l0 / case.fluid.kinematic_viscosity
-            } else {
-                f64::INFINITY
-            };
-            dt = cfl_dt.min(visc).min(dt_bound).min(case.dt_max());
-            if dt.is_nan() || dt < case.numerics.dt_min {
-                let l = fastest.unwrap_or(fault::Located {
-                    value: vmax,
-                    id: u64::MAX,
-                    pos: Vec3::zeros(),
-                    rank: 0,
-                });
-                break Err(SimError::Step {
-                    step,
-                    time: t,
-                    source: StepError::DtCollapse {
-                        dt,
-                        dt_min: case.numerics.dt_min,
-                        speed: l.value,
-                        id: l.id,
-                        x: l.pos.x,
-                        y: l.pos.y,
-                        z: l.pos.z,
+            dt = match dt_controller.next(case, dt_bound) {
+                Ok(dt) => dt,
+                Err(bad) => {
+                    let l = fastest_particle(&fluid, &domain).unwrap_or(fault::Located {
+                        value: dt_controller.v_max,
+                        id: u64::MAX,
+                        pos: Vec3::zeros(),
+                        rank: 0,
+                    });
+                    break Err(SimError::Step {
                         step,
                         time: t,
-                    },
-                });
-            }
+                        source: StepError::DtCollapse {
+                            dt: bad,
+                            dt_min: case.numerics.dt_min,
+                            speed: l.value,
+                            accel: dt_controller.a_max,
+                            id: l.id,
+                            x: l.pos.x,
+                            y: l.pos.y,
+                            z: l.pos.z,
+                            step,
+                            time: t,
+                        },
+                    });
+                }
+            };
+            dt_controller.last_dt = dt;
         }
         dt = dt.min(end - t).max(1e-12);
 
@@ -389,6 +405,7 @@ pub fn run(
                 }
             };
             q_fluid = report.q_fluid;
+            dt_controller.observe(report.max_speed, report.max_accel);
             n_fluid = report.fluid;
             if case.output.surge_front {
                 front = f.front_x(&domain, &pose_new);
@@ -402,8 +419,14 @@ pub fn run(
         sum_wall += wall_step;
         let mut series_error: Option<IoError> = None;
 
+        let row_due = step.is_multiple_of(case.output.series_every as u64);
+        // Collective (every rank evaluates), only on the steps that write a row.
+        let probe_values = match fluid.as_ref() {
+            Some(f) if row_due && !probes.is_empty() => probes.evaluate(&domain, &f.p, &pose_new),
+            _ => probes.dry(),
+        };
         if let Some(s) = series.as_mut() {
-            if step.is_multiple_of(case.output.series_every as u64) {
+            if row_due {
                 let mut row = vec![
                     t,
                     dt,
@@ -425,6 +448,7 @@ pub fn run(
                     sample.q_excitation,
                     sample.q_damp,
                     report.fluid_x_c,
+                    report.q_fluid_momentum,
                     report.imbalance,
                     wall_step,
                     report.neighbors_s,
@@ -437,6 +461,7 @@ pub fn run(
                 if case.output.surge_front {
                     row.push(front);
                 }
+                row.extend_from_slice(&probe_values);
                 if let Err(e) = s.push(&row) {
                     // Only rank 0 writes the series; the others learn of it below.
                     series_error = Some(e);
@@ -460,10 +485,6 @@ pub fn run(
                     break Err(e);
                 }
                 next_snapshot += snap_dt;
-                if root {
-                    // An index of the finished snapshots, marked incomplete until the run is done.
-                    let _ = io::write_xdmf_status(out, &xdmf, false);
-                }
             }
         }
         if ck_dt > 0.0 && t >= next_checkpoint - 1e-9 {
@@ -474,33 +495,31 @@ pub fn run(
                 case,
                 &fluid,
                 &series,
-                state_now(
-                    t,
-                    step,
-                    q_fluid,
-                    &motion,
-                    next_snapshot,
-                    next_checkpoint,
-                    &xdmf,
-                ),
+                RunState {
+                    dt_controller: dt_controller.to_array(),
+                    ..state_now(
+                        t,
+                        step,
+                        q_fluid,
+                        &motion,
+                        next_snapshot,
+                        next_checkpoint,
+                        &xdmf,
+                    )
+                },
             ) {
                 break Err(e);
             }
             last_checkpoint = Some((step, t));
         }
-        if root && !opts.quiet && last_report.elapsed().as_secs_f64() > 5.0 {
-            last_report = Instant::now();
-            let el = wall0.elapsed().as_secs_f64();
-            let eta = el / t * (end - t);
-            eprintln!(
-                "t = {t:.4}/{end:.3} s  step {step}  {:.1} steps/s  {:.1} s wall per s  ETA {eta:.0} s  PPE its {}  phi {:.3} deg",
-                step as f64 / el,
-                el / t,
-                report.ppe.iterations,
-                sample.phi.to_degrees()
-            );
-        }
+        progress.update(progress::Sample {
+            t,
+            step,
+            ppe_iterations: report.ppe.iterations,
+            phi: sample.phi,
+        });
     };
+    progress.finish();
     let _ = pose;
 
     let ending = match outcome {
@@ -570,15 +589,18 @@ pub fn run(
             case,
             &fluid,
             &series,
-            state_now(
-                t,
-                step,
-                q_fluid,
-                &motion,
-                next_snapshot,
-                next_checkpoint,
-                &xdmf,
-            ),
+            RunState {
+                dt_controller: dt_controller.to_array(),
+                ..state_now(
+                    t,
+                    step,
+                    q_fluid,
+                    &motion,
+                    next_snapshot,
+                    next_checkpoint,
+                    &xdmf,
+                )
+            },
         )?;
         last_checkpoint = Some((step, t));
     }
@@ -621,6 +643,7 @@ pub fn run(
         mean_iterations: sums.ppe.iterations as f64 / n,
         interrupted: ending == Ending::Signal,
         checkpoint: last_checkpoint.map(|_| ck_path.clone()),
+        pattern_reused: fluid.as_ref().map_or(0, |f| f.ppe_pattern_reused()),
     })
 }
 
@@ -651,6 +674,7 @@ fn state_now(
         next_snapshot,
         next_checkpoint,
         xdmf: xdmf.to_vec(),
+        dt_controller: [0.0; 3],
     }
 }
 
@@ -710,6 +734,62 @@ fn fastest_particle(fluid: &Option<Fluid>, domain: &Domain) -> Option<fault::Loc
     fault::global_argmax(domain, local)
 }
 
+/// The CFL policy: dt = min(cfl l0 / v_max, 0.25 sqrt(l0 / a_max), 0.25 l0^2 / nu, the roll-ODE bound,
+/// dt_max, 1.1 x the last dt), from the last step's maxima (identical on every rank: they are reduced in the step).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DtController {
+    pub v_max: f64,
+    pub a_max: f64,
+    /// The last step taken; dt grows by at most 10% a step from the case's dt, so the start and the
+    /// recovery after an impact are not taken in one jump.
+    pub last_dt: f64,
+}
+
+impl DtController {
+    /// v_max, a_max, last_dt: the state a checkpoint keeps.
+    pub fn to_array(&self) -> [f64; 3] {
+        [self.v_max, self.a_max, self.last_dt]
+    }
+
+    pub fn from_array(a: [f64; 3]) -> DtController {
+        DtController {
+            v_max: a[0],
+            a_max: a[1],
+            last_dt: a[2],
+        }
+    }
+
+    pub fn observe(&mut self, v_max: f64, a_max: f64) {
+        self.v_max = v_max;
+        self.a_max = a_max;
+    }
+
+    /// The next step, or Err(the step) when it falls below dt_min (a dt collapse; the caller names
+    /// the fastest particle).
+    pub fn next(&self, case: &Case, ode_bound: f64) -> Result<f64, f64> {
+        let l0 = case.numerics.l0;
+        let bound = |num: f64, den: f64| if den > 0.0 { num / den } else { f64::INFINITY };
+        let cfl = bound(case.numerics.cfl * l0, self.v_max);
+        let force = 0.25 * bound(l0, self.a_max).sqrt();
+        let visc = bound(0.25 * l0 * l0, case.fluid.kinematic_viscosity);
+        let grow = if self.last_dt > 0.0 {
+            1.1 * self.last_dt
+        } else {
+            case.numerics.dt
+        };
+        let dt = cfl
+            .min(force)
+            .min(visc)
+            .min(ode_bound)
+            .min(case.dt_max())
+            .min(grow);
+        if dt.is_nan() || dt < case.numerics.dt_min {
+            return Err(dt);
+        }
+        Ok(dt)
+    }
+}
+
 /// Writes fluid and wall particles (dummies are left out: they only complete the number density).
 fn write_snapshot(
     domain: &Domain,
@@ -764,5 +844,22 @@ fn write_snapshot(
         n_particles: total,
         dim,
     });
+    // Rewritten (atomically) after every snapshot, so an interrupted run still has a valid index of its
+    // complete snapshots, marked incomplete until the run is done. Only rank 0 writes; all ranks agree
+    // on the outcome so none is left waiting.
+    let local = if domain.rank() == 0 {
+        io::write_xdmf_status(dir, xdmf, false).err()
+    } else {
+        None
+    };
+    if domain.any(local.is_some()) {
+        return Err(match local {
+            Some(e) => SimError::Io(e),
+            None => SimError::Io(IoError::Invalid {
+                path: dir.join(io::xdmf::XDMF_NAME),
+                reason: "rank 0 could not write the XDMF index".into(),
+            }),
+        });
+    }
     Ok(())
 }

@@ -10,7 +10,7 @@ use crate::domain::{Domain, DomainError};
 use crate::fault::{self, FaultKind, Injection};
 use crate::geometry::{Pose, TankBox, Vec3};
 
-use crate::neighbors::{Grid, NeighborList};
+use crate::neighbors::{Grid, NeighborList, WeightedList};
 use crate::operators::{divergence_pair, gradient_pair, kernel, LatticeConstants};
 use crate::particles::{BoundaryLayers, Kind, Particles};
 use crate::petsc::PetscInt;
@@ -142,11 +142,12 @@ pub enum StepError {
         step: u64,
         time: f64,
     },
-    #[error("dt collapse: the CFL step {dt:.3e} s is below dt_min = {dt_min:.3e} s; the fastest is particle id {id} at ({x:.4}, {y:.4}, {z:.4}) m with {speed:.4e} m/s, at step {step}, t = {time:.6} s")]
+    #[error("dt collapse: the CFL step {dt:.3e} s is below dt_min = {dt_min:.3e} s (largest acceleration {accel:.3e} m/s2); the fastest is particle id {id} at ({x:.4}, {y:.4}, {z:.4}) m with {speed:.4e} m/s, at step {step}, t = {time:.6} s")]
     DtCollapse {
         dt: f64,
         dt_min: f64,
         speed: f64,
+        accel: f64,
         id: u64,
         x: f64,
         y: f64,
@@ -174,6 +175,8 @@ pub struct StepReport {
     /// Moment of the fluid's pressure forces on the walls about the roll axis, N m (z component).
     pub q_fluid: f64,
     pub max_speed: f64,
+    /// Largest fluid acceleration of the step (pressure, viscosity and gravity), m/s2.
+    pub max_accel: f64,
     pub kinetic_energy: f64,
     pub potential_energy: f64,
     /// Seconds in halo exchange, neighbour search, and the explicit operators (this rank).
@@ -187,6 +190,9 @@ pub struct StepReport {
     pub fluid_x_c: f64,
     /// Fluid particles more than l0/2 beyond the inner wall surface (past the first wall layer).
     pub through_wall: u64,
+    /// Check on q_fluid from momentum: -(dL/dt) + the moment of the fluid's weight, N m (L the fluid's
+    /// angular momentum about the axis). It holds every force on the fluid: pressure, collisions, viscosity.
+    pub q_fluid_momentum: f64,
 }
 
 pub struct Fluid<'p> {
@@ -208,7 +214,17 @@ pub struct Fluid<'p> {
     asymmetry: Vec<Vec3>,
     ppe_index: Vec<i32>,
     ustar: Vec<Vec3>,
+    /// Velocities at the start of the step (for the acceleration bound of the CFL policy).
+    u_old: Vec<Vec3>,
+    u_new: Vec<Vec3>,
+    /// Owned particles are sorted by cell every this many steps (0 = never), for memory locality.
+    pub reorder_every: u64,
+    /// Leave boundary particles far from any fluid out of the lists and the PPE (off only to measure
+    /// what it saves: -mps_no_scene_skip).
+    pub skip_far_walls: bool,
     nbrs: NeighborList,
+    /// Pairs within the number-density radius at r*, with their kernel weights.
+    near: WeightedList,
     sys: PpeSystem,
     solution: Vec<f64>,
     ppe: PpeSolver<'p>,
@@ -247,7 +263,12 @@ impl<'p> Fluid<'p> {
             asymmetry: Vec::new(),
             ppe_index: Vec::new(),
             ustar: Vec::new(),
+            u_old: Vec::new(),
+            u_new: Vec::new(),
+            reorder_every: 0,
+            skip_far_walls: true,
             nbrs: NeighborList::default(),
+            near: WeightedList::default(),
             sys: PpeSystem::default(),
             solution: Vec::new(),
             ppe,
@@ -267,6 +288,10 @@ impl<'p> Fluid<'p> {
         }
     }
 
+    pub fn ppe_pattern_reused(&self) -> u64 {
+        self.ppe.pattern_reused
+    }
+
     pub fn ppe_types(&self) -> Result<(String, String), PpeError> {
         self.ppe.types()
     }
@@ -274,6 +299,11 @@ impl<'p> Fluid<'p> {
     /// Boundary particles within two cells of a cell holding fluid: the rest of the tank (the 3D front and
     /// back walls above the water, say) is left out of the neighbour search and the PPE.
     fn mark_scene(&mut self, cell: f64) {
+        if !self.skip_far_walls {
+            self.in_scene.clear();
+            self.in_scene.resize(self.p.len(), true);
+            return;
+        }
         let p = &self.p;
         let dim = self.params.dim;
         let grid = Grid::covering(&p.pos, |_| true, cell, dim);
@@ -349,17 +379,25 @@ impl<'p> Fluid<'p> {
         // Ownership and ghosts at r^n.
         let t = Instant::now();
         domain.migrate(&mut self.p)?;
+        if self.reorder_every > 0 && step.is_multiple_of(self.reorder_every) {
+            self.p.sort_by_cell(self.nd.re.max(self.lap.re));
+        }
         domain.build_ghosts(&mut self.p, self.halo_width)?;
         report.halo_s += t.elapsed().as_secs_f64();
         let n_local = self.p.len();
         let n_owned = self.p.n_owned;
 
         report.neighbors_s += self.build_lists();
+        let l_start = self.angular_momentum(pose_new);
 
         // Predictor: viscosity and gravity at r^n.
         let t_ops = Instant::now();
         self.ustar.clear();
         self.ustar.extend_from_slice(&self.p.vel);
+        self.u_old.clear();
+        self.u_old.extend_from_slice(&self.p.vel);
+        self.u_new.clear();
+        self.u_new.resize(n_local, Vec3::zeros());
         let lapf = self.lap.laplacian_factor(dim);
         for i in 0..n_owned {
             if self.p.kind[i] != Kind::Fluid {
@@ -424,27 +462,22 @@ impl<'p> Fluid<'p> {
             Injection::fires(&self.inject, FaultKind::Collapse, step, domain.rank());
         let (mut holes, mut fluid_here) = (0u64, 0u64);
         let mut emptiest: Option<(f64, u64, Vec3)> = None;
+        let re_nd = self.nd.re;
+        self.near
+            .filter(&self.nbrs, &self.p.pos, |r| kernel(r, re_nd));
+        let lap_re2 = self.lap.re * self.lap.re;
         for i in 0..n_owned {
             if !self.in_scene[i] || self.p.kind[i] == Kind::Dummy {
                 continue;
             }
             let pi = self.p.pos[i];
             let (mut n, mut f) = (0.0, Vec3::zeros());
-            let mut fluid_near = false;
-            let mut count = 0usize;
-            for &j in self.nbrs.of(i) {
-                let j = j as usize;
-                let rij = self.p.pos[j] - pi;
-                let r = rij.norm();
-                let w = kernel(r, self.nd.re);
-                if w > 0.0 {
-                    n += w;
-                    f -= rij * (w / r);
-                    count += 1;
-                }
-                if self.p.kind[j] == Kind::Fluid && r < self.lap.re {
-                    fluid_near = true;
-                }
+            let (js, ws) = self.near.of(i);
+            let count = js.len();
+            for (&j, &w) in js.iter().zip(ws) {
+                let rij = self.p.pos[j as usize] - pi;
+                n += w;
+                f -= rij * (w / rij.norm());
             }
             if self.p.kind[i] == Kind::Fluid {
                 fluid_here += 1;
@@ -465,7 +498,12 @@ impl<'p> Fluid<'p> {
             let fmag = fvec.norm();
             self.surface[i] = n < prm.beta * self.nd.n0 || fmag > alpha;
             self.asymmetry[i] = fvec;
-            self.active_wall[i] = self.p.kind[i] == Kind::Wall && fluid_near;
+            // A wall takes part when a fluid particle is within the Laplacian radius.
+            self.active_wall[i] = self.p.kind[i] == Kind::Wall
+                && self.nbrs.of(i).iter().any(|&j| {
+                    self.p.kind[j as usize] == Kind::Fluid
+                        && (self.p.pos[j as usize] - pi).norm_squared() < lap_re2
+                });
         }
 
         // A collapse is global (fault::collapse_is_global), so every rank decides it together here.
@@ -550,20 +588,19 @@ impl<'p> Fluid<'p> {
             let mut diag = kc;
             row.clear();
             row.push((self.ppe_index[i], 0.0));
-            for &j in self.nbrs.of(i) {
+            let (js, ws) = self.near.of(i);
+            for (&j, &wn) in js.iter().zip(ws) {
                 let j = j as usize;
                 let rij = self.p.pos[j] - pi;
-                let r2 = rij.norm_squared();
-                let r = r2.sqrt();
-                let wn = kernel(r, self.nd.re);
-                if wn > 0.0 {
-                    div += divergence_pair(&(self.p.vel[j] - ui), &rij, r2, wn);
-                }
+                div += divergence_pair(&(self.p.vel[j] - ui), &rij, rij.norm_squared(), wn);
+            }
+            for &j in self.nbrs.of(i) {
+                let j = j as usize;
                 let idx = self.ppe_index[j];
                 if idx == -2 {
                     continue;
                 }
-                let wl = kernel(r, self.lap.re);
+                let wl = kernel((self.p.pos[j] - pi).norm(), self.lap.re);
                 if wl > 0.0 {
                     let a = lapf * wl;
                     diag += a;
@@ -573,6 +610,7 @@ impl<'p> Fluid<'p> {
                 }
             }
             row[0].1 = diag;
+            row.sort_unstable_by_key(|e| e.0);
             div *= d / self.nd.n0;
             let compress = (self.number_density[i] - self.nd.n0) / self.nd.n0;
             let b = (1.0 - prm.gamma) * rho / dt * div - prm.gamma * rho / (dt * dt) * compress;
@@ -625,11 +663,12 @@ impl<'p> Fluid<'p> {
         let t_ops = Instant::now();
         let gfac = d / self.nd.n0;
         let q = self.wall_moment(n_owned, pose_new);
-        let (mut ke, mut pe, mut vmax): (f64, f64, f64) = (0.0, 0.0, 0.0);
+        let (mut ke, mut pe, mut vmax, mut amax): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
         let mut xsum = 0.0;
         let mass = prm.mass();
         let mut counts = (0u64, 0u64, 0u64);
         let mut through = 0u64;
+        // i indexes a dozen per-particle arrays of self; an iterator over one of them would not help.
         for i in 0..n_owned {
             match self.p.kind[i] {
                 Kind::Fluid => counts.0 += 1,
@@ -644,35 +683,36 @@ impl<'p> Fluid<'p> {
             }
             let (pi, p_i) = (self.p.pos[i], self.p.pressure[i]);
             let koshizuka = prm.gradient == GradientModel::Koshizuka;
+            let (js, ws) = self.near.of(i);
             let pmin = if koshizuka {
-                self.nbrs
-                    .of(i)
-                    .iter()
-                    .filter(|&&j| (self.p.pos[j as usize] - pi).norm() < self.nd.re)
+                js.iter()
                     .map(|&j| self.p.pressure[j as usize])
                     .fold(p_i, f64::min)
             } else {
                 0.0
             };
             let mut grad = Vec3::zeros();
-            for &j in self.nbrs.of(i) {
+            for (&j, &w) in js.iter().zip(ws) {
                 let j = j as usize;
                 let rij = self.p.pos[j] - pi;
-                let r2 = rij.norm_squared();
-                let w = kernel(r2.sqrt(), self.nd.re);
-                if w > 0.0 {
-                    let psum = if koshizuka {
-                        self.p.pressure[j] - pmin
-                    } else {
-                        self.p.pressure[j] + p_i
-                    };
-                    grad += gradient_pair(&rij, r2, psum, w);
-                }
+                let psum = if koshizuka {
+                    self.p.pressure[j] - pmin
+                } else {
+                    self.p.pressure[j] + p_i
+                };
+                grad += gradient_pair(&rij, rij.norm_squared(), psum, w);
             }
             grad *= gfac;
-            let unew = self.ustar[i] - grad * (dt / rho);
-            self.p.pos[i] += (unew - self.ustar[i]) * dt;
-            self.p.vel[i] = unew;
+            // Stored, not applied: every gradient is evaluated at r*.
+            self.u_new[i] = self.ustar[i] - grad * (dt / rho);
+            amax = amax.max((self.u_new[i] - self.u_old[i]).norm_squared());
+        }
+        for i in 0..n_owned {
+            if self.p.kind[i] == Kind::Fluid {
+                let unew = self.u_new[i];
+                self.p.pos[i] += (unew - self.ustar[i]) * dt;
+                self.p.vel[i] = unew;
+            }
         }
         report.operators_s += t_ops.elapsed().as_secs_f64();
 
@@ -726,12 +766,30 @@ impl<'p> Fluid<'p> {
         report.kinetic_energy = domain.sum_f64(ke);
         report.potential_energy = domain.sum_f64(pe);
         report.max_speed = domain.max_f64(vmax.sqrt());
+        report.max_accel = domain.max_f64(amax.sqrt() / dt);
         report.fluid = domain.sum_u64(counts.0);
         report.wall = domain.sum_u64(counts.1);
         report.surface = domain.sum_u64(counts.2);
         report.fluid_x_c = domain.sum_f64(xsum) / (report.fluid.max(1) as f64);
+        let dl = domain.sum_f64(self.angular_momentum(pose_new) - l_start);
+        // Moment of the weight: sum m (x - c_x) (-g) about z.
+        let weight = -mass * prm.gravity * domain.sum_f64(xsum);
+        report.q_fluid_momentum = -dl / dt + weight;
         report.through_wall = domain.sum_u64(through);
         Ok(report)
+    }
+
+    /// Angular momentum about the roll axis (z) of the owned fluid particles.
+    fn angular_momentum(&self, pose: &Pose) -> f64 {
+        let m = self.params.mass();
+        let c = pose.center;
+        (0..self.p.n_owned)
+            .filter(|&i| self.p.kind[i] == Kind::Fluid)
+            .map(|i| {
+                let (r, v) = (self.p.pos[i] - c, self.p.vel[i]);
+                m * (r.x * v.y - r.y * v.x)
+            })
+            .sum()
     }
 
     /// The diverged PPE's diagnostic: the particle of the largest |right-hand side| (a NaN first) over all
@@ -819,20 +877,25 @@ impl<'p> Fluid<'p> {
     fn collide(&mut self, n_owned: usize, dt: f64) {
         const RESTITUTION: f64 = 0.2;
         let rc = self.params.collision_distance;
-        let before = self.p.vel.clone();
+        // The velocities before any collision, in a buffer kept across steps.
+        self.u_old.clear();
+        self.u_old.extend_from_slice(&self.p.vel);
+        let before = &self.u_old;
         for i in 0..n_owned {
             if self.p.kind[i] != Kind::Fluid {
                 continue;
             }
             let pi = self.p.pos[i];
             let mut du = Vec3::zeros();
-            for &j in self.nbrs.of(i) {
+            // Candidates from the number-density pairs at r*: rc is well inside that radius.
+            for &j in self.near.of(i).0 {
                 let j = j as usize;
                 let rij = self.p.pos[j] - pi;
-                let r = rij.norm();
-                if r >= rc || r == 0.0 {
+                let r2 = rij.norm_squared();
+                if r2 >= rc * rc || r2 == 0.0 {
                     continue;
                 }
+                let r = r2.sqrt();
                 let n = rij / r;
                 let approach = (before[i] - before[j]).dot(&n);
                 if approach <= 0.0 {

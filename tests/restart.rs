@@ -257,3 +257,36 @@ fn restart_refuses_a_checkpoint_of_another_case() {
         assert!(!t.contains("panicked"), "{t}");
     }
 }
+
+#[test]
+fn restart_with_the_cfl_policy_is_bitwise_identical() {
+    // The CFL controller (last speed, acceleration and dt) is part of the checkpoint.
+    let cfl = [
+        "--set",
+        "numerics.dt_policy=cfl",
+        "--set",
+        "numerics.dt_max=1e-3",
+    ];
+    let a = common::scratch("restart_cfl_a");
+    let b = common::scratch("restart_cfl_b");
+    let with = |n: &str, extra: &[&str]| -> Vec<String> {
+        let mut v: Vec<String> = cfl.iter().map(|s| s.to_string()).collect();
+        v.extend(["--max-steps".to_string(), n.to_string()]);
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let strs = |v: &[String]| v.iter().map(String::as_str).collect::<Vec<_>>().to_vec();
+    run_ok(0, &a, &strs(&with("120", &[])));
+    run_ok(0, &b, &strs(&with("60", &[])));
+    let ck = checkpoint(&b);
+    run_ok(0, &b, &strs(&with("120", &["--restart", &ck])));
+    let (ra, rb) = (rows(&a), rows(&b));
+    assert_eq!(ra, rb);
+    // The controller grew dt from 2e-4: the policy was active.
+    let dt = Series::read_csv(&a.join("series.csv"))
+        .unwrap()
+        .column("dt")
+        .unwrap()
+        .to_vec();
+    assert!(dt[119] > 2.5e-4, "dt {}", dt[119]);
+}

@@ -275,7 +275,9 @@ fn restart_with_the_cfl_policy_is_bitwise_identical() {
         v.extend(extra.iter().map(|s| s.to_string()));
         v
     };
-    let strs = |v: &[String]| v.iter().map(String::as_str).collect::<Vec<_>>().to_vec();
+    fn strs(v: &[String]) -> Vec<&str> {
+        v.iter().map(String::as_str).collect()
+    }
     run_ok(0, &a, &strs(&with("120", &[])));
     run_ok(0, &b, &strs(&with("60", &[])));
     let ck = checkpoint(&b);

@@ -127,6 +127,37 @@ impl TankBox {
         }
     }
 
+    /// Mirrors a body-frame point that crossed a wall surface back inside, and reverses the normal
+    /// component of its velocity relative to the wall with restitution `e` if it still moves outwards.
+    /// Returns whether anything was changed.
+    pub fn reflect_inside(&self, p: &mut Vec3, v_rel: &mut Vec3, e: f64) -> bool {
+        let mut hit = false;
+        let mut axis = |a: usize, hi: Option<f64>| {
+            if p[a] < 0.0 {
+                p[a] = -p[a];
+                if v_rel[a] < 0.0 {
+                    v_rel[a] *= -e;
+                }
+                hit = true;
+            }
+            if let Some(h) = hi {
+                if p[a] > h {
+                    p[a] = 2.0 * h - p[a];
+                    if v_rel[a] > 0.0 {
+                        v_rel[a] *= -e;
+                    }
+                    hit = true;
+                }
+            }
+        };
+        axis(0, Some(self.length));
+        axis(1, self.lid.then_some(self.height));
+        if self.dim == 3 {
+            axis(2, Some(self.breadth));
+        }
+        hit
+    }
+
     pub fn is_outside(&self, p: &Vec3, tolerance: f64) -> bool {
         let below = p.y < -tolerance;
         let sides = p.x < -tolerance || p.x > self.length + tolerance;
@@ -139,6 +170,26 @@ impl TankBox {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn reflect_inside_mirrors_a_crossing_and_reverses_the_outward_velocity() {
+        let tank = TankBox {
+            length: 1.0,
+            height: 0.5,
+            breadth: 0.1,
+            dim: 2,
+            lid: false,
+        };
+        let (mut p, mut v) = (Vec3::new(-0.01, 0.2, 0.0), Vec3::new(-1.0, 0.3, 0.0));
+        assert!(tank.reflect_inside(&mut p, &mut v, 0.2));
+        assert!((p.x - 0.01).abs() < 1e-15 && (v.x - 0.2).abs() < 1e-15 && v.y == 0.3);
+        // Above an open top is not a crossing; inside nothing changes.
+        let (mut p, mut v) = (Vec3::new(0.5, 0.7, 0.0), Vec3::new(0.0, 1.0, 0.0));
+        assert!(!tank.reflect_inside(&mut p, &mut v, 0.2));
+        let (mut p, mut v) = (Vec3::new(1.02, 0.1, 0.0), Vec3::new(0.5, 0.0, 0.0));
+        assert!(tank.reflect_inside(&mut p, &mut v, 0.2));
+        assert!((p.x - 0.98).abs() < 1e-12 && (v.x + 0.1).abs() < 1e-15);
+    }
 
     #[test]
     fn world_body_round_trip_and_rigid_velocity() {

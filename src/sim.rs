@@ -85,6 +85,7 @@ pub fn series_columns(surge_front: bool) -> Vec<String> {
         "t_solve",
         "t_halo",
         "n_through_wall",
+        "n_wall_guard",
     ];
     if surge_front {
         c.push("front_x");
@@ -457,6 +458,7 @@ pub fn run(
                     report.ppe.solve_s,
                     report.halo_s,
                     report.through_wall as f64,
+                    report.wall_guard as f64,
                 ];
                 if case.output.surge_front {
                     row.push(front);

@@ -190,6 +190,8 @@ pub struct StepReport {
     pub fluid_x_c: f64,
     /// Fluid particles more than l0/2 beyond the inner wall surface (past the first wall layer).
     pub through_wall: u64,
+    /// Fluid particles mirrored back inside by the no-penetration guard this step.
+    pub wall_guard: u64,
     /// Check on q_fluid from momentum: -(dL/dt) + the moment of the fluid's weight, N m (L the fluid's
     /// angular momentum about the axis). It holds every force on the fluid: pressure, collisions, viscosity.
     pub q_fluid_momentum: f64,
@@ -668,6 +670,7 @@ impl<'p> Fluid<'p> {
         let mass = prm.mass();
         let mut counts = (0u64, 0u64, 0u64);
         let mut through = 0u64;
+        let mut guarded = 0u64;
         // i indexes a dozen per-particle arrays of self; an iterator over one of them would not help.
         for i in 0..n_owned {
             match self.p.kind[i] {
@@ -745,7 +748,19 @@ impl<'p> Fluid<'p> {
                 continue;
             }
             // Slabs are cut in the body frame.
-            self.p.body[i] = pose_new.to_body(&self.p.pos[i]);
+            let mut body = pose_new.to_body(&self.p.pos[i]);
+            // No-penetration guard: a particle the pressure and collisions let past a wall surface is
+            // mirrored back and its outward velocity relative to the wall reversed (restitution 0.2).
+            if self.tank.is_outside(&body, 0.0) {
+                let vw = pose_new.rigid_velocity(&self.p.pos[i]);
+                let mut v_rel = pose_new.vector_to_body(&(self.p.vel[i] - vw));
+                self.tank.reflect_inside(&mut body, &mut v_rel, 0.2);
+                self.p.pos[i] = pose_new.to_world(&body);
+                self.p.vel[i] =
+                    pose_new.rigid_velocity(&self.p.pos[i]) + pose_new.vector_to_world(&v_rel);
+                guarded += 1;
+            }
+            self.p.body[i] = body;
             let s2 = self.p.vel[i].norm_squared();
             vmax = vmax.max(s2);
             ke += 0.5 * mass * s2;
@@ -776,6 +791,7 @@ impl<'p> Fluid<'p> {
         let weight = -mass * prm.gravity * domain.sum_f64(xsum);
         report.q_fluid_momentum = -dl / dt + weight;
         report.through_wall = domain.sum_u64(through);
+        report.wall_guard = domain.sum_u64(guarded);
         Ok(report)
     }
 

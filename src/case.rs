@@ -378,6 +378,9 @@ pub struct Case {
     pub output: OutputSpec,
     #[serde(default)]
     pub solver: SolverSpec,
+    /// Slab cuts and load balance (`crate::balance`).
+    #[serde(default)]
+    pub domain: crate::balance::DomainSpec,
     /// Directory of the case file; data paths are relative to it.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -689,6 +692,9 @@ impl Case {
                 return Err(self.bad(key, format!("{v:?} is not a PETSc type name")));
             }
         }
+        self.domain
+            .validate(self.tank.length)
+            .map_err(|(key, reason)| self.bad(&key, reason))?;
         Ok(())
     }
 

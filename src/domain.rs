@@ -698,6 +698,15 @@ impl Domain {
     /// # Panics
     /// If `weight` is shorter than `p.n_owned`.
     pub fn rebalance(&mut self, p: &Particles, weight: &[f64]) -> f64 {
+        self.rebalance_min_width(p, weight, 0.0)
+    }
+
+    /// `rebalance`, keeping every interior slab at least `min_width` wide (the ghost halo, which
+    /// `build_ghosts` requires): cuts that would come closer are pushed up in turn. Collective.
+    ///
+    /// # Panics
+    /// If `weight` is shorter than `p.n_owned`.
+    pub fn rebalance_min_width(&mut self, p: &Particles, weight: &[f64], min_width: f64) -> f64 {
         assert!(
             weight.len() >= p.n_owned,
             "rank {}: rebalance got {} weights for {} owned particles",
@@ -756,10 +765,17 @@ impl Domain {
         }
         bounds[0] = self.x_min;
         bounds[self.size] = self.x_max;
-        // Keep them non-decreasing even with the edge choice above.
+        // Keep them non-decreasing even with the edge choice above, and interior slabs (1..size-1)
+        // at least min_width wide.
         for k in 1..=self.size {
-            if bounds[k] < bounds[k - 1] {
-                bounds[k] = bounds[k - 1];
+            let interior = k >= 2 && k < self.size;
+            let floor = if interior {
+                bounds[k - 1] + min_width.max(0.0)
+            } else {
+                bounds[k - 1]
+            };
+            if bounds[k] < floor {
+                bounds[k] = floor;
             }
         }
         self.bounds = bounds;

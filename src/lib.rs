@@ -1,5 +1,6 @@
 //! mps-petsc: an MPI-parallel, PETSc-backed MPS solver for free-surface flow in rolling tanks.
 pub mod analysis;
+pub mod balance;
 pub mod case;
 pub mod cli;
 pub mod domain;
@@ -16,4 +17,5 @@ pub mod report;
 pub mod roll;
 pub mod selftest;
 pub mod sim;
+pub mod stages;
 pub mod step;

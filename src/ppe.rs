@@ -6,6 +6,7 @@
 
 use crate::case::{InitialGuess, SolverSpec};
 use crate::petsc::{Ksp, KspSettings, Matrix, Petsc, PetscError, PetscInt, Vector};
+use crate::stages::{enter, Stages};
 use mpi::topology::SimpleCommunicator;
 use std::time::Instant;
 
@@ -66,7 +67,8 @@ pub struct PpeStats {
     pub setup_s: f64,
     /// Seconds in KSPSolve.
     pub solve_s: f64,
-    /// Mallocs during assembly (0 when preallocation is exact).
+    /// Mallocs during assembly from MatGetInfo, summed over ranks (0: the preallocation was exact;
+    /// anything else is an error, so a row-count bug cannot hide as slow assembly).
     pub mallocs: f64,
 }
 
@@ -79,6 +81,8 @@ pub enum PpeError {
         iterations: usize,
         residual: f64,
     },
+    #[error("PPE assembly needed {mallocs} mallocs (MatGetInfo): the preallocation is not exact")]
+    Mallocs { mallocs: f64 },
     #[error(transparent)]
     Petsc(#[from] PetscError),
 }
@@ -86,7 +90,7 @@ pub enum PpeError {
 pub struct PpeSolver<'p> {
     petsc: &'p Petsc<'p>,
     ksp: Ksp<'p>,
-    check_mallocs: bool,
+    stages: Option<Stages>,
 }
 
 impl<'p> PpeSolver<'p> {
@@ -118,12 +122,16 @@ impl<'p> PpeSolver<'p> {
             ..KspSettings::default()
         };
         let ksp = Ksp::new(petsc, comm, &settings)?;
-        let check_mallocs = petsc.has_option("-mps_check_mallocs")?;
         Ok(PpeSolver {
             petsc,
             ksp,
-            check_mallocs,
+            stages: None,
         })
+    }
+
+    /// Logs assembly, AMG setup and solve in their PETSc stages from now on.
+    pub fn set_stages(&mut self, stages: Stages) {
+        self.stages = Some(stages);
     }
 
     /// KSP and PC actually in use.
@@ -139,6 +147,7 @@ impl<'p> PpeSolver<'p> {
         solution: &mut [f64],
     ) -> Result<PpeStats, PpeError> {
         let t0 = Instant::now();
+        let stage = enter(&self.stages, |s| s.assembly);
         let n = sys.rows();
         let lo = sys.first_row as PetscInt;
         let hi = (sys.first_row + n) as PetscInt;
@@ -159,20 +168,25 @@ impl<'p> PpeSolver<'p> {
             a.set_row(lo + r as PetscInt, &sys.cols[s..e], &sys.vals[s..e])?;
         }
         a.assemble()?;
-        let mallocs = if self.check_mallocs {
-            a.info()?.mallocs
-        } else {
-            0.0
-        };
+        // MatGetInfo is collective, so every rank sees the same sum and fails together.
+        let mallocs = a.info()?.mallocs;
+        if mallocs != 0.0 {
+            return Err(PpeError::Mallocs { mallocs });
+        }
         let mut b = Vector::new(self.petsc, comm, n)?;
         b.copy_from(&sys.rhs)?;
         let mut x = Vector::new(self.petsc, comm, n)?;
         x.copy_from(&sys.guess)?;
+        drop(stage);
         let t1 = Instant::now();
+        let stage = enter(&self.stages, |s| s.amg_setup);
         self.ksp.set_operator(comm, &a)?;
         self.ksp.set_up()?;
+        drop(stage);
         let t2 = Instant::now();
+        let stage = enter(&self.stages, |s| s.solve);
         let stats = self.ksp.solve(&b, &mut x)?;
+        drop(stage);
         let t3 = Instant::now();
         x.with_slice(|s| solution[..n].copy_from_slice(s))?;
         let out = PpeStats {

@@ -1,5 +1,6 @@
 //! The run driver: case -> particles -> step -> PPE -> coupling -> output.
 
+use crate::balance::{BalanceError, Balancer};
 use crate::case::{Case, DtPolicy};
 use crate::domain::Domain;
 use crate::excitation::ExcitationError;
@@ -9,6 +10,7 @@ use crate::motion::{Motion, MotionSample};
 use crate::particles::{build_lattice, Kind};
 use crate::petsc::Petsc;
 use crate::ppe::{PpeError, PpeSolver};
+use crate::stages::{enter, Stages};
 use crate::step::{Fluid, FluidParams, StepError, StepReport};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -28,6 +30,8 @@ pub enum SimError {
         #[source]
         source: StepError,
     },
+    #[error(transparent)]
+    Balance(#[from] BalanceError),
     #[error("output directory {dir}: {reason}")]
     OutputDir { dir: String, reason: String },
 }
@@ -62,6 +66,8 @@ pub fn series_columns(surge_front: bool) -> Vec<String> {
         "t_amg_setup",
         "t_solve",
         "t_halo",
+        "rebalances",
+        "ppe_mallocs",
     ];
     if surge_front {
         c.push("front_x");
@@ -108,6 +114,8 @@ pub fn run(
     let center = Vec3::new(0.5 * case.tank.length, case.tank.axis_height, 0.0);
     let mut domain = Domain::new(world.duplicate(), -8.0 * l0, case.tank.length + 8.0 * l0);
     let root = domain.rank() == 0;
+    let mut balancer = Balancer::new(&case.domain, &case.file, &mut domain)?;
+    let stages = Stages::register(petsc).map_err(PpeError::from)?;
 
     // Output directory: rank 0 creates it; every rank learns whether it worked.
     let out = &opts.out_dir;
@@ -141,6 +149,7 @@ pub fn run(
         domain.distribute(&mut particles);
         let ppe = PpeSolver::new(petsc, domain.comm(), &case.solver, dim)?;
         let mut f = Fluid::new(params, case, particles, layers, ppe);
+        f.set_stages(stages);
         // The level in the world frame: the highest fluid particle centre plus l0/2.
         let top =
             f.p.pos
@@ -174,6 +183,7 @@ pub fn run(
     let mut last_report = Instant::now();
     let mut n_fluid = 0;
     let mut pending_motion = [0.0; MotionSample::LEN];
+    let mut last_imbalance = 1.0;
 
     if let Some(f) = fluid.as_ref() {
         if snap_dt > 0.0 {
@@ -213,16 +223,27 @@ pub fn run(
         dt = dt.min(end - t).max(1e-12);
 
         // Rank 0 integrates the roll equation; the pose is broadcast to all ranks.
+        let ode = enter(&Some(stages), |s| s.ode);
         if root {
             pending_motion = motion.advance(t, dt, q_fluid).to_array();
         }
         domain.broadcast_f64s(0, &mut pending_motion);
+        drop(ode);
         sample = MotionSample::from_array(&pending_motion);
         let pose_new = Pose::new(sample.phi, sample.phi_dot, center);
 
         let mut report = StepReport::default();
         let mut front = f64::NAN;
         if let Some(f) = fluid.as_mut() {
+            // The imbalance is the last step's global value, so all ranks take the same branch.
+            if balancer.due(step, last_imbalance, domain.size()) {
+                f.rebalance(&mut domain).map_err(|e| SimError::Step {
+                    step,
+                    time: t,
+                    source: e.into(),
+                })?;
+                balancer.count += 1;
+            }
             report = f
                 .step(&mut domain, dt, &pose_new, step, t)
                 .map_err(|source| SimError::Step {
@@ -232,6 +253,7 @@ pub fn run(
                 })?;
             q_fluid = report.q_fluid;
             n_fluid = report.fluid;
+            last_imbalance = report.imbalance;
             if case.output.surge_front {
                 front = f.front_x(&domain, &pose_new);
             }
@@ -243,6 +265,7 @@ pub fn run(
         accumulate(&mut sums, &report);
         sum_wall += wall_step;
 
+        let io = enter(&Some(stages), |s| s.io);
         if let Some(s) = series.as_mut() {
             if step.is_multiple_of(case.output.series_every as u64) {
                 let mut row = vec![
@@ -273,6 +296,8 @@ pub fn run(
                     report.ppe.setup_s,
                     report.ppe.solve_s,
                     report.halo_s,
+                    balancer.count as f64,
+                    report.ppe.mallocs,
                 ];
                 if case.output.surge_front {
                     row.push(front);
@@ -286,6 +311,7 @@ pub fn run(
                 next_snapshot += snap_dt;
             }
         }
+        drop(io);
         if root && !opts.quiet && last_report.elapsed().as_secs_f64() > 5.0 {
             last_report = Instant::now();
             let el = wall0.elapsed().as_secs_f64();

@@ -14,7 +14,7 @@ use crate::operators::{divergence_pair, gradient_pair, kernel, LatticeConstants}
 use crate::particles::{BoundaryLayers, Kind, Particles};
 use crate::petsc::PetscInt;
 use crate::ppe::{PpeError, PpeSolver, PpeStats, PpeSystem};
-use std::time::Instant;
+use crate::stages::{Stages, Timed};
 
 /// Physical and numerical constants of the fluid step.
 #[derive(Debug, Clone)]
@@ -165,6 +165,7 @@ pub struct Fluid<'p> {
     solution: Vec<f64>,
     ppe: PpeSolver<'p>,
     halo_width: f64,
+    stages: Option<Stages>,
 }
 
 impl<'p> Fluid<'p> {
@@ -199,7 +200,28 @@ impl<'p> Fluid<'p> {
             solution: Vec::new(),
             ppe,
             halo_width,
+            stages: None,
         }
+    }
+
+    /// Logs the step's phases in PETSc stages (`-log_view`) from now on.
+    pub fn set_stages(&mut self, stages: Stages) {
+        self.stages = Some(stages);
+        self.ppe.set_stages(stages);
+    }
+
+    /// Moves the slab cuts so every rank holds about the same number of PPE unknowns (those of the
+    /// last step), then migrates. Collective. Returns the imbalance before.
+    pub fn rebalance(&mut self, domain: &mut Domain) -> Result<f64, DomainError> {
+        let t = Timed::start(&self.stages, |s| s.halo);
+        let n = self.p.n_owned;
+        let weight: Vec<f64> = (0..n)
+            .map(|i| f64::from(self.ppe_index.get(i).is_some_and(|&k| k >= 0)))
+            .collect();
+        let before = domain.rebalance_min_width(&self.p, &weight, self.halo_width);
+        domain.migrate(&mut self.p)?;
+        t.stop();
+        Ok(before)
     }
 
     /// Sets the hydrostatic pressure rho g (level - y) as the first initial guess.
@@ -261,7 +283,7 @@ impl<'p> Fluid<'p> {
     }
 
     fn build_lists(&mut self) -> f64 {
-        let t = Instant::now();
+        let t = Timed::start(&self.stages, |s| s.neighbours);
         let re_max = self.nd.re.max(self.lap.re);
         let cell = re_max + self.params.skin;
         self.mark_scene(cell);
@@ -273,7 +295,7 @@ impl<'p> Fluid<'p> {
             cell,
             self.params.dim,
         );
-        t.elapsed().as_secs_f64()
+        t.stop()
     }
 
     /// Advances the fluid by dt with the tank moving from its current pose to `pose_new`.
@@ -292,17 +314,17 @@ impl<'p> Fluid<'p> {
         let gvec = Vec3::new(0.0, -prm.gravity, 0.0);
 
         // Ownership and ghosts at r^n.
-        let t = Instant::now();
+        let t = Timed::start(&self.stages, |s| s.halo);
         domain.migrate(&mut self.p)?;
         domain.build_ghosts(&mut self.p, self.halo_width)?;
-        report.halo_s += t.elapsed().as_secs_f64();
+        report.halo_s += t.stop();
         let n_local = self.p.len();
         let n_owned = self.p.n_owned;
 
         report.neighbors_s += self.build_lists();
 
         // Predictor: viscosity and gravity at r^n.
-        let t_ops = Instant::now();
+        let t_ops = Timed::start(&self.stages, |s| s.operators);
         self.ustar.clear();
         self.ustar.extend_from_slice(&self.p.vel);
         let lapf = self.lap.laplacian_factor(dim);
@@ -342,19 +364,19 @@ impl<'p> Fluid<'p> {
                 self.p.vel[i] = self.ustar[i];
             }
         }
-        report.operators_s += t_ops.elapsed().as_secs_f64();
-        let t = Instant::now();
+        report.operators_s += t_ops.stop();
+        let t = Timed::start(&self.stages, |s| s.halo);
         domain.update_ghosts_vec3(&mut self.p.pos, n_owned)?;
         domain.update_ghosts_vec3(&mut self.p.vel, n_owned)?;
         let max_disp = domain.max_f64(max_disp2.sqrt());
-        report.halo_s += t.elapsed().as_secs_f64();
+        report.halo_s += t.stop();
         if max_disp > 0.5 * prm.skin {
             report.neighbors_s += self.build_lists();
             report.rebuilt_lists = true;
         }
 
         // Number density, free surface, active walls at r*.
-        let t_ops = Instant::now();
+        let t_ops = Timed::start(&self.stages, |s| s.operators);
         self.number_density.clear();
         self.number_density.resize(n_local, 0.0);
         self.surface.clear();
@@ -402,8 +424,8 @@ impl<'p> Fluid<'p> {
                 n_unknown += 1;
             }
         }
-        report.operators_s += t_ops.elapsed().as_secs_f64();
-        let t = Instant::now();
+        report.operators_s += t_ops.stop();
+        let t = Timed::start(&self.stages, |s| s.halo);
         let offset = domain.exclusive_scan_u64(n_unknown);
         report.unknowns = domain.sum_u64(n_unknown);
         report.imbalance = domain.imbalance(n_unknown as f64);
@@ -430,10 +452,10 @@ impl<'p> Fluid<'p> {
                 self.ppe_index[i] = -2;
             }
         }
-        report.halo_s += t.elapsed().as_secs_f64();
+        report.halo_s += t.stop();
 
         // Assembly of -lap P + P/(c dt)^2 = -b + P^n/(c dt)^2 (see README "PPE").
-        let t_ops = Instant::now();
+        let t_ops = Timed::start(&self.stages, |s| s.operators);
         let rho = prm.density;
         let kc = 1.0 / (prm.sound_speed * dt).powi(2);
         self.sys.clear();
@@ -478,7 +500,7 @@ impl<'p> Fluid<'p> {
             let prev = self.p.pressure[i];
             self.sys.push_row(row.iter().copied(), -b + kc * prev, prev);
         }
-        report.operators_s += t_ops.elapsed().as_secs_f64();
+        report.operators_s += t_ops.stop();
 
         self.solution.clear();
         self.solution.resize(self.sys.rows(), 0.0);
@@ -495,7 +517,7 @@ impl<'p> Fluid<'p> {
                 self.p.pressure[i] = 0.0;
             }
         }
-        let t = Instant::now();
+        let t = Timed::start(&self.stages, |s| s.halo);
         domain.update_ghosts_f64(&mut self.p.pressure, n_owned)?;
         for i in n_owned..n_local {
             if self.p.kind[i] == Kind::Dummy || self.ppe_index[i] < 0 {
@@ -506,10 +528,10 @@ impl<'p> Fluid<'p> {
             self.extrapolate_wall_pressure(n_owned);
             domain.update_ghosts_f64(&mut self.p.pressure, n_owned)?;
         }
-        report.halo_s += t.elapsed().as_secs_f64();
+        report.halo_s += t.stop();
 
         // Corrector and the fluid moment on the walls.
-        let t_ops = Instant::now();
+        let t_ops = Timed::start(&self.stages, |s| s.operators);
         let gfac = d / self.nd.n0;
         let q = self.wall_moment(n_owned, pose_new);
         let (mut ke, mut pe, mut vmax): (f64, f64, f64) = (0.0, 0.0, 0.0);
@@ -561,7 +583,7 @@ impl<'p> Fluid<'p> {
             self.p.pos[i] += (unew - self.ustar[i]) * dt;
             self.p.vel[i] = unew;
         }
-        report.operators_s += t_ops.elapsed().as_secs_f64();
+        report.operators_s += t_ops.stop();
 
         if prm.shifting > 0.0 {
             // Particle shifting: interior particles move a little down the number-density gradient
@@ -580,9 +602,9 @@ impl<'p> Fluid<'p> {
         }
 
         if prm.collision_distance > 0.0 {
-            let t = Instant::now();
+            let t = Timed::start(&self.stages, |s| s.halo);
             domain.update_ghosts_vec3(&mut self.p.vel, n_owned)?;
-            report.halo_s += t.elapsed().as_secs_f64();
+            report.halo_s += t.stop();
             self.collide(n_owned, dt);
         }
 

@@ -68,3 +68,67 @@ pub fn text(o: &Output) -> String {
         String::from_utf8_lossy(&o.stderr)
     )
 }
+
+/// Runs `target/<profile>/examples/NAME` under `mpirun -np NP --oversubscribe` with a timeout, after
+/// asking cargo to (re)build it (`cargo test --test X` does not build examples). Returns stdout and
+/// stderr; panics on a non-zero exit or a timeout.
+pub fn run_example(name: &str, np: usize, timeout_s: u64) -> String {
+    let exe = std::env::current_exe().expect("current_exe");
+    let profile_dir = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .expect("test exe under target/<profile>/deps")
+        .to_path_buf();
+    let mut build = Command::new(env!("CARGO"));
+    build.args(["build", "--example", name]).current_dir(repo());
+    if exe.to_string_lossy().contains("/release/") {
+        build.arg("--release");
+    }
+    let status = build.status().expect("spawn cargo build");
+    assert!(status.success(), "cargo build --example {name} failed");
+    let bin = profile_dir.join("examples").join(name);
+    let mut cmd = Command::new("mpirun");
+    cmd.args(["--oversubscribe", "-np", &np.to_string()])
+        .arg(&bin)
+        .current_dir(repo())
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let mut child = cmd.spawn().expect("spawn mpirun");
+    // Drain the pipes on threads so a chatty child never blocks.
+    let mut out = child.stdout.take().expect("stdout");
+    let mut err = child.stderr.take().expect("stderr");
+    let t_out = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut out, &mut s);
+        s
+    });
+    let t_err = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut err, &mut s);
+        s
+    });
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("try_wait") {
+            break Some(s);
+        }
+        if t0.elapsed() > Duration::from_secs(timeout_s) {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let text = format!(
+        "{}{}",
+        t_out.join().unwrap_or_default(),
+        t_err.join().unwrap_or_default()
+    );
+    match status {
+        None => panic!("{name} on {np} ranks did not finish in {timeout_s} s (hang?)\n{text}"),
+        Some(s) => assert!(s.success(), "{name} on {np} ranks exited with {s}\n{text}"),
+    }
+    text
+}

@@ -153,7 +153,7 @@ fn compare(
     }
     let names = ["number density", "gradient", "Laplacian", "divergence"];
     for a in 0..4 {
-        if !(worst[a] <= TOL) {
+        if worst[a] > TOL || worst[a].is_nan() {
             t.fail(format!(
                 "{label}: {} differs by {:.3e} (bound {TOL:e})",
                 names[a], worst[a]
@@ -311,7 +311,7 @@ fn check_case(world: &mpi::topology::SimpleCommunicator, case_file: &str, l0: f6
         if d.rank() == 0 {
             println!("{dim}D negative control: halo of re_max/2 gives a number-density difference of {worst:.2e}");
         }
-        if !(worst > 1e-3) {
+        if worst <= 1e-3 || worst.is_nan() {
             t.fail(format!(
                 "{case_file}: a halo of half the radius was not detected ({worst:.3e})"
             ));

@@ -232,6 +232,8 @@ pub struct Domain {
     x_max: f64,
     bounds: Vec<f64>,
     ghosts: Option<GhostSet>,
+    /// Particles that changed rank in the last `migrate`, all ranks.
+    migrated: u64,
 }
 
 impl Domain {
@@ -252,7 +254,13 @@ impl Domain {
             x_max,
             bounds,
             ghosts: None,
+            migrated: 0,
         }
+    }
+
+    /// Particles that changed rank in the last `migrate`, summed over ranks.
+    pub fn last_migrated(&self) -> u64 {
+        self.migrated
     }
 
     pub fn rank(&self) -> usize {
@@ -348,6 +356,8 @@ impl Domain {
         }
         self.agree(local_err, "migrate")?;
 
+        let leavers = out.iter().map(|b| b.len() / RECORD).sum::<usize>() as u64;
+        self.migrated = self.sum_u64(leavers);
         let send_counts: Vec<Count> = out.iter().map(|b| b.len() as Count).collect();
         let mut recv_counts: Vec<Count> = vec![0; self.size];
         self.comm

@@ -67,6 +67,7 @@ pub fn series_columns(surge_front: bool) -> Vec<String> {
         "t_solve",
         "t_halo",
         "rebalances",
+        "migrated",
         "ppe_mallocs",
     ];
     if surge_front {
@@ -297,6 +298,7 @@ pub fn run(
                     report.ppe.solve_s,
                     report.halo_s,
                     balancer.count as f64,
+                    report.migrated as f64,
                     report.ppe.mallocs,
                 ];
                 if case.output.surge_front {

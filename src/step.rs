@@ -136,6 +136,8 @@ pub struct StepReport {
     pub operators_s: f64,
     /// Local PPE unknowns max/mean over ranks.
     pub imbalance: f64,
+    /// Particles that changed rank at the start of the step.
+    pub migrated: u64,
     pub rebuilt_lists: bool,
     /// World-frame horizontal offset of the fluid's centroid from the roll axis, m.
     pub fluid_x_c: f64,
@@ -316,6 +318,7 @@ impl<'p> Fluid<'p> {
         // Ownership and ghosts at r^n.
         let t = Timed::start(&self.stages, |s| s.halo);
         domain.migrate(&mut self.p)?;
+        report.migrated = domain.last_migrated();
         domain.build_ghosts(&mut self.p, self.halo_width)?;
         report.halo_s += t.stop();
         let n_local = self.p.len();
@@ -579,9 +582,15 @@ impl<'p> Fluid<'p> {
                 }
             }
             grad *= gfac;
-            let unew = self.ustar[i] - grad * (dt / rho);
-            self.p.pos[i] += (unew - self.ustar[i]) * dt;
-            self.p.vel[i] = unew;
+            self.p.vel[i] = self.ustar[i] - grad * (dt / rho);
+        }
+        // Positions move after the whole gradient pass, so every particle's gradient sees r* for all its
+        // neighbours whatever their order or rank (moving in place made the result depend on the
+        // particle order, and np = 1 and np = 2 differed at the slab cut by 1e-7 m/s after one step).
+        for i in 0..n_owned {
+            if self.p.kind[i] == Kind::Fluid {
+                self.p.pos[i] += (self.p.vel[i] - self.ustar[i]) * dt;
+            }
         }
         report.operators_s += t_ops.stop();
 
@@ -602,7 +611,9 @@ impl<'p> Fluid<'p> {
         }
 
         if prm.collision_distance > 0.0 {
+            // Collisions need the ghosts at r^(n+1) too, not at r*.
             let t = Timed::start(&self.stages, |s| s.halo);
+            domain.update_ghosts_vec3(&mut self.p.pos, n_owned)?;
             domain.update_ghosts_vec3(&mut self.p.vel, n_owned)?;
             report.halo_s += t.stop();
             self.collide(n_owned, dt);
@@ -708,9 +719,12 @@ impl<'p> Fluid<'p> {
                 };
                 du -= n * ((1.0 + RESTITUTION) * share * approach);
             }
-            if du != Vec3::zeros() {
-                self.p.vel[i] += du;
-                self.p.pos[i] += du * dt;
+            self.p.vel[i] += du;
+        }
+        // As in the corrector: move after the pass, so the outcome does not depend on the order.
+        for (i, u0) in before.iter().enumerate().take(n_owned) {
+            if self.p.kind[i] == Kind::Fluid {
+                self.p.pos[i] += (self.p.vel[i] - u0) * dt;
             }
         }
     }

@@ -99,8 +99,8 @@ pub struct Balancer {
 }
 
 impl Balancer {
-    /// Applies the initial cuts (if any) to `domain`. Collective only through `Domain::set_bounds`' checks,
-    /// which are identical on every rank (every rank reads the same case).
+    /// Applies the initial cuts (if any) to `domain`. Not collective: every rank reads the same case, so
+    /// every rank reaches the same verdict and none is left waiting.
     pub fn new(
         spec: &DomainSpec,
         file: &str,

@@ -68,6 +68,7 @@ pub fn series_columns(surge_front: bool) -> Vec<String> {
         "t_halo",
         "rebalances",
         "migrated",
+        "ghost_ratio",
         "ppe_mallocs",
     ];
     if surge_front {
@@ -299,6 +300,7 @@ pub fn run(
                     report.halo_s,
                     balancer.count as f64,
                     report.migrated as f64,
+                    report.ghost_ratio,
                     report.ppe.mallocs,
                 ];
                 if case.output.surge_front {

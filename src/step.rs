@@ -138,6 +138,8 @@ pub struct StepReport {
     pub imbalance: f64,
     /// Particles that changed rank at the start of the step.
     pub migrated: u64,
+    /// Ghosts per owned particle, the largest over ranks (0 on one rank): the halo-to-interior ratio.
+    pub ghost_ratio: f64,
     pub rebuilt_lists: bool,
     /// World-frame horizontal offset of the fluid's centroid from the roll axis, m.
     pub fluid_x_c: f64,
@@ -652,6 +654,7 @@ impl<'p> Fluid<'p> {
         report.wall = domain.sum_u64(counts.1);
         report.surface = domain.sum_u64(counts.2);
         report.fluid_x_c = domain.sum_f64(xsum) / (report.fluid.max(1) as f64);
+        report.ghost_ratio = domain.max_f64((n_local - n_owned) as f64 / n_owned.max(1) as f64);
         Ok(report)
     }
 

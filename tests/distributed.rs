@@ -217,3 +217,71 @@ fn ppe_solution_np1_np2_one_step() {
         "pressures differ by {worst:.3e} Pa"
     );
 }
+
+#[test]
+fn domain_keys_are_validated() {
+    use mps_petsc::case::Case;
+    let file = "cases/antiroll_2d.toml";
+    let text = std::fs::read_to_string(common::repo().join(file)).unwrap();
+    let table: &[(&str, &[&str])] = &[
+        (
+            "domain.rebalance_threshold=-0.1",
+            &["domain.rebalance_threshold", "non-negative"],
+        ),
+        (
+            "domain.initial_cuts=[0.5, 0.3]",
+            &["domain.initial_cuts", "increase"],
+        ),
+        (
+            "domain.initial_cuts=[1.2]",
+            &["domain.initial_cuts", "inside the tank"],
+        ),
+        (
+            "domain.slabs=4",
+            &["unknown key", "slabs", "expected one of"],
+        ),
+    ];
+    for (set, words) in table {
+        let e = Case::from_str_with(
+            &text,
+            file,
+            &common::repo().join("cases"),
+            &[set.to_string()],
+        )
+        .map(|_| ())
+        .expect_err(set)
+        .to_string();
+        for w in words.iter().chain(&[file]) {
+            assert!(e.contains(w), "--set {set}: message {e:?} lacks {w:?}");
+        }
+    }
+    // Known only at run time: the number of cuts against the number of ranks. Both ranks must exit
+    // (no hang) with an error naming the file and the key.
+    let dir = common::scratch("dist_bad_cuts");
+    let args = [
+        "run",
+        file,
+        "-q",
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        "numerics.l0=0.008",
+        "--set",
+        "domain.initial_cuts=[0.2, 0.4]",
+        "--max-steps",
+        "2",
+    ];
+    let out = common::run(2, &args, 120);
+    let t = common::text(&out);
+    assert!(
+        !out.status.success(),
+        "two cuts on two ranks were accepted:\n{t}"
+    );
+    assert!(
+        t.contains("domain.initial_cuts")
+            && t.contains(file)
+            && t.contains("2 cut(s) given for 2 rank(s)"),
+        "unclear error:\n{t}"
+    );
+    assert!(!t.contains("panicked"), "panic:\n{t}");
+}

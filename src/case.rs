@@ -331,13 +331,22 @@ pub struct SolverSpec {
     pub max_iterations: usize,
     #[serde(default = "default_guess")]
     pub initial_guess: InitialGuess,
+    /// Rebuild the preconditioner every this many solves (1 = every step); it is always rebuilt when
+    /// the number of unknowns on any rank changes.
+    #[serde(default = "one_usize")]
+    pub reuse_preconditioner: usize,
+}
+
+fn one_usize() -> usize {
+    1
 }
 
 fn default_ksp() -> String {
     "cg".into()
 }
 fn default_pc() -> String {
-    "hypre".into()
+    // The fastest total per step in run_scripts/compare_preconditioners (README "PPE preconditioners").
+    "jacobi".into()
 }
 fn default_rtol() -> f64 {
     1e-8
@@ -356,6 +365,7 @@ impl Default for SolverSpec {
             pc_type: default_pc(),
             rtol: default_rtol(),
             max_iterations: default_max_it(),
+            reuse_preconditioner: 1,
             initial_guess: default_guess(),
         }
     }
@@ -683,6 +693,12 @@ impl Case {
         }
         if s.max_iterations == 0 {
             return Err(self.bad("solver.max_iterations", "must be at least 1"));
+        }
+        if s.reuse_preconditioner == 0 {
+            return Err(self.bad(
+                "solver.reuse_preconditioner",
+                "must be at least 1 (1 rebuilds the preconditioner every step)",
+            ));
         }
         for (key, v) in [
             ("solver.ksp_type", &s.ksp_type),

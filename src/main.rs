@@ -121,14 +121,15 @@ fn dispatch(
                     s.out_dir.display()
                 );
                 println!(
-                    "per step: {:.3} ms total; neighbours {:.3} ms, PPE assembly {:.3} ms, AMG setup {:.3} ms, solve {:.3} ms ({:.1} its), halo {:.3} ms",
+                    "per step: {:.3} ms total; neighbours {:.3} ms, PPE assembly {:.3} ms, AMG setup {:.3} ms, solve {:.3} ms ({:.1} its), halo {:.3} ms; matrix pattern reused in {:.0}% of steps",
                     1e3 * s.mean_step_s,
                     1e3 * s.mean_neighbors_s,
                     1e3 * s.mean_assembly_s,
                     1e3 * s.mean_setup_s,
                     1e3 * s.mean_solve_s,
                     s.mean_iterations,
-                    1e3 * s.mean_halo_s
+                    1e3 * s.mean_halo_s,
+                    100.0 * s.pattern_reused as f64 / s.steps.max(1) as f64
                 );
             }
             Ok(())
@@ -166,6 +167,41 @@ fn dispatch(
                         r.reason
                     );
                 }
+            }
+            Ok(())
+        }
+        Command::PpeBench {
+            files,
+            dim,
+            zero_guess,
+            untuned,
+            rtol,
+            repeat,
+        } => {
+            if files.is_empty() {
+                anyhow::bail!(
+                    "ppe-bench: no system files given (write them with -mps_dump_ppe DIR)"
+                );
+            }
+            let opts = mps_petsc::ppe_bench::BenchOptions {
+                files: files.clone(),
+                dim: *dim,
+                zero_guess: *zero_guess,
+                untuned: *untuned,
+                rtol: *rtol,
+                repeat: *repeat,
+            };
+            let r = mps_petsc::ppe_bench::run(petsc, world, &opts)?;
+            if root {
+                println!(
+                    "systems={} unknowns={:.0} iterations={:.2} setup_ms={:.3} solve_ms={:.3} total_ms={:.3}",
+                    r.systems,
+                    r.unknowns,
+                    r.iterations,
+                    1e3 * r.setup_s,
+                    1e3 * r.solve_s,
+                    1e3 * (r.setup_s + r.solve_s)
+                );
             }
             Ok(())
         }

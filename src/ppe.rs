@@ -46,9 +46,20 @@ impl PpeSystem {
         rhs: f64,
         guess: f64,
     ) {
+        let start = self.cols.len();
         for (c, v) in entries {
             self.cols.push(c);
             self.vals.push(v);
+        }
+        // Sorted columns let PETSc append instead of searching and shifting (MAT_SORTED_FULL).
+        let (cols, vals) = (&mut self.cols[start..], &mut self.vals[start..]);
+        if !cols.is_sorted() {
+            let mut perm: std::vec::Vec<usize> = (0..cols.len()).collect();
+            perm.sort_unstable_by_key(|&k| cols[k]);
+            let (c0, v0): (std::vec::Vec<PetscInt>, std::vec::Vec<f64>) =
+                perm.iter().map(|&k| (cols[k], vals[k])).unzip();
+            cols.copy_from_slice(&c0);
+            vals.copy_from_slice(&v0);
         }
         self.row_start.push(self.cols.len());
         self.rhs.push(rhs);
@@ -87,10 +98,48 @@ pub enum PpeError {
     Petsc(#[from] PetscError),
 }
 
+/// Tuned BoomerAMG defaults for the MPS Laplacian (run_scripts/compare_preconditioners); the command
+/// line still wins.
+pub fn set_tuned_hypre_defaults(petsc: &Petsc, dim: usize) -> Result<(), PetscError> {
+    let threshold = if dim == 3 { "0.5" } else { "0.25" };
+    petsc.set_default_option("-pc_hypre_boomeramg_strong_threshold", threshold)?;
+    petsc.set_default_option("-pc_hypre_boomeramg_coarsen_type", "HMIS")?;
+    petsc.set_default_option("-pc_hypre_boomeramg_interp_type", "ext+i")?;
+    petsc.set_default_option("-pc_hypre_boomeramg_P_max", "4")?;
+    // Aggressive coarsening on the first level: a much cheaper setup for a few more iterations.
+    petsc.set_default_option("-pc_hypre_boomeramg_agg_nl", "1")?;
+    petsc.set_default_option("-pc_hypre_boomeramg_relax_type_all", "l1scaled-SOR/Jacobi")?;
+    Ok(())
+}
+
 pub struct PpeSolver<'p> {
     petsc: &'p Petsc<'p>,
     ksp: Ksp<'p>,
     stages: Option<Stages>,
+    reuse_every: usize,
+    solves_since_setup: usize,
+    dump: Option<DumpPlan>,
+    solves: u64,
+    last: Option<LastMatrix<'p>>,
+    /// PETSc 3.18's MatConvert to hypre crashes on a refilled matrix (MAT_REUSE_MATRIX), so with
+    /// PCHYPRE every step gets a new matrix.
+    refill_ok: bool,
+    /// Solves that refilled the previous matrix (unchanged sparsity on every rank).
+    pub pattern_reused: u64,
+}
+
+struct LastMatrix<'p> {
+    matrix: Matrix<'p>,
+    first_row: usize,
+    row_start: std::vec::Vec<usize>,
+    cols: std::vec::Vec<PetscInt>,
+}
+
+/// `-mps_dump_ppe DIR -mps_dump_ppe_every K`: every K-th system (matrix, right-hand side and initial
+/// guess) is written in PETSc binary format to DIR/ppe_NNNNNN.bin, for `mps-petsc ppe-bench`.
+struct DumpPlan {
+    dir: std::path::PathBuf,
+    every: u64,
 }
 
 impl<'p> PpeSolver<'p> {
@@ -101,17 +150,7 @@ impl<'p> PpeSolver<'p> {
         dim: usize,
     ) -> Result<Self, PpeError> {
         if spec.pc_type == "hypre" {
-            // Tuned BoomerAMG defaults for the MPS Laplacian; the command line still wins.
-            let threshold = if dim == 3 { "0.5" } else { "0.25" };
-            petsc.set_default_option("-pc_hypre_boomeramg_strong_threshold", threshold)?;
-            petsc.set_default_option("-pc_hypre_boomeramg_coarsen_type", "HMIS")?;
-            petsc.set_default_option("-pc_hypre_boomeramg_interp_type", "ext+i")?;
-            petsc.set_default_option("-pc_hypre_boomeramg_P_max", "4")?;
-            // Aggressive coarsening: 3.6x cheaper AMG setup on the 2D TC9 PPE for 2x the iterations,
-            // 29 ms against 41 ms per step (run_scripts/compare_preconditioners).
-            petsc.set_default_option("-pc_hypre_boomeramg_agg_nl", "1")?;
-            petsc
-                .set_default_option("-pc_hypre_boomeramg_relax_type_all", "l1scaled-SOR/Jacobi")?;
+            set_tuned_hypre_defaults(petsc, dim)?;
         }
         let settings = KspSettings {
             ksp_type: spec.ksp_type.clone(),
@@ -122,21 +161,52 @@ impl<'p> PpeSolver<'p> {
             ..KspSettings::default()
         };
         let ksp = Ksp::new(petsc, comm, &settings)?;
+        let refill_ok = ksp.types()?.1 != "hypre";
+        let dump = petsc.option_value("-mps_dump_ppe")?.map(|dir| DumpPlan {
+            dir: dir.into(),
+            every: 1,
+        });
+        let dump =
+            match (dump, petsc.option_value("-mps_dump_ppe_every")?) {
+                (Some(mut d), Some(k)) => {
+                    d.every = k.parse::<u64>().ok().filter(|&k| k > 0).ok_or_else(|| {
+                        PetscError::Usage {
+                            message: format!(
+                                "-mps_dump_ppe_every {k}: expected a positive integer"
+                            ),
+                        }
+                    })?;
+                    Some(d)
+                }
+                (d, _) => d,
+            };
+        if let Some(d) = &dump {
+            std::fs::create_dir_all(&d.dir).map_err(|e| PetscError::Usage {
+                message: format!("-mps_dump_ppe {}: {e}", d.dir.display()),
+            })?;
+        }
         Ok(PpeSolver {
             petsc,
             ksp,
             stages: None,
+            reuse_every: spec.reuse_preconditioner.max(1),
+            solves_since_setup: 0,
+            dump,
+            solves: 0,
+            last: None,
+            refill_ok,
+            pattern_reused: 0,
         })
-    }
-
-    /// Logs assembly, AMG setup and solve in their PETSc stages from now on.
-    pub fn set_stages(&mut self, stages: Stages) {
-        self.stages = Some(stages);
     }
 
     /// KSP and PC actually in use.
     pub fn types(&self) -> Result<(String, String), PpeError> {
         Ok(self.ksp.types()?)
+    }
+
+    /// Logs assembly, AMG setup and solve in their PETSc stages from now on.
+    pub fn set_stages(&mut self, stages: Stages) {
+        self.stages = Some(stages);
     }
 
     /// Assembles and solves; writes the solution of this rank's rows into `solution`.
@@ -151,18 +221,40 @@ impl<'p> PpeSolver<'p> {
         let n = sys.rows();
         let lo = sys.first_row as PetscInt;
         let hi = (sys.first_row + n) as PetscInt;
-        let mut diag = vec![0 as PetscInt; n];
-        let mut off = vec![0 as PetscInt; n];
-        for r in 0..n {
-            for &c in &sys.cols[sys.row_start[r]..sys.row_start[r + 1]] {
-                if c >= lo && c < hi {
-                    diag[r] += 1;
-                } else {
-                    off[r] += 1;
+        // The previous matrix is refilled when every rank's sparsity pattern is unchanged (still water,
+        // slow flow); otherwise a new one is preallocated exactly.
+        let same = self.refill_ok
+            && self.last.as_ref().is_some_and(|l| {
+                l.first_row == sys.first_row && l.row_start == sys.row_start && l.cols == sys.cols
+            });
+        let all_same = {
+            use mpi::traits::CommunicatorCollectives;
+            let mut any_changed = 0u8;
+            comm.all_reduce_into(
+                &u8::from(!same),
+                &mut any_changed,
+                mpi::collective::SystemOperation::max(),
+            );
+            any_changed == 0
+        };
+        let mut a = match self.last.take() {
+            Some(l) if all_same => l.matrix,
+            _ => {
+                let mut diag = vec![0 as PetscInt; n];
+                let mut off = vec![0 as PetscInt; n];
+                for r in 0..n {
+                    for &c in &sys.cols[sys.row_start[r]..sys.row_start[r + 1]] {
+                        if c >= lo && c < hi {
+                            diag[r] += 1;
+                        } else {
+                            off[r] += 1;
+                        }
+                    }
                 }
+                Matrix::new_aij(self.petsc, comm, &diag, &off)?
             }
-        }
-        let mut a = Matrix::new_aij(self.petsc, comm, &diag, &off)?;
+        };
+        self.pattern_reused += u64::from(all_same);
         for r in 0..n {
             let (s, e) = (sys.row_start[r], sys.row_start[r + 1]);
             a.set_row(lo + r as PetscInt, &sys.cols[s..e], &sys.vals[s..e])?;
@@ -177,10 +269,21 @@ impl<'p> PpeSolver<'p> {
         b.copy_from(&sys.rhs)?;
         let mut x = Vector::new(self.petsc, comm, n)?;
         x.copy_from(&sys.guess)?;
+        self.solves += 1;
+        if let Some(d) = &self.dump {
+            if self.solves.is_multiple_of(d.every) {
+                let path = d.dir.join(format!("ppe_{:06}.bin", self.solves));
+                a.dump_binary(comm, &path, &[&b, &x])?;
+            }
+        }
         drop(stage);
         let t1 = Instant::now();
         let stage = enter(&self.stages, |s| s.amg_setup);
-        self.ksp.set_operator(comm, &a)?;
+        let reuse = self.solves_since_setup > 0 && self.solves_since_setup < self.reuse_every;
+        if self.ksp.set_operator(comm, &a, reuse)? {
+            self.solves_since_setup = 0;
+        }
+        self.solves_since_setup += 1;
         self.ksp.set_up()?;
         drop(stage);
         let t2 = Instant::now();
@@ -189,6 +292,12 @@ impl<'p> PpeSolver<'p> {
         drop(stage);
         let t3 = Instant::now();
         x.with_slice(|s| solution[..n].copy_from_slice(s))?;
+        self.last = Some(LastMatrix {
+            matrix: a,
+            first_row: sys.first_row,
+            row_start: sys.row_start.clone(),
+            cols: sys.cols.clone(),
+        });
         let out = PpeStats {
             iterations: stats.iterations,
             residual: stats.residual,

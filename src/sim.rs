@@ -93,6 +93,8 @@ pub struct RunSummary {
     pub mean_halo_s: f64,
     pub mean_step_s: f64,
     pub mean_iterations: f64,
+    /// Steps whose PPE matrix refilled the previous one (same sparsity on every rank).
+    pub pattern_reused: u64,
 }
 
 pub struct RunOptions {
@@ -152,6 +154,17 @@ pub fn run(
         let ppe = PpeSolver::new(petsc, domain.comm(), &case.solver, dim)?;
         let mut f = Fluid::new(params, case, particles, layers, ppe);
         f.set_stages(stages);
+        // -mps_reorder_every K sorts the owned particles by cell every K steps. Off by default: the
+        // lattice order is already cell-local and sorting measured slower (README "fast step").
+        f.skip_far_walls = !petsc
+            .has_option("-mps_no_scene_skip")
+            .map_err(PpeError::from)?;
+        if let Some(k) = petsc
+            .option_value("-mps_reorder_every")
+            .map_err(PpeError::from)?
+        {
+            f.reorder_every = k.parse().unwrap_or(0);
+        }
         // The level in the world frame: the highest fluid particle centre plus l0/2.
         let top =
             f.p.pos
@@ -186,6 +199,7 @@ pub fn run(
     let mut n_fluid = 0;
     let mut pending_motion = [0.0; MotionSample::LEN];
     let mut last_imbalance = 1.0;
+    let mut dt_controller = DtController::default();
 
     if let Some(f) = fluid.as_ref() {
         if snap_dt > 0.0 {
@@ -199,28 +213,8 @@ pub fn run(
         // Time step from the policy, the same on every rank.
         let mut dt = case.numerics.dt;
         if case.numerics.dt_policy == DtPolicy::Cfl {
-            let vmax = sums_last_speed(&fluid, &domain);
-            let cfl_dt = if vmax > 0.0 {
-                case.numerics.cfl * l0 / vmax
-            } else {
-                f64::INFINITY
-            };
-            let visc = if case.fluid.kinematic_viscosity > 0.0 {
-                0.25 * l0 * l0 / case.fluid.kinematic_viscosity
-            } else {
-                f64::INFINITY
-            };
-            dt = cfl_dt.min(visc).min(dt_bound).min(case.dt_max());
-            if dt < case.numerics.dt_min {
-                return Err(SimError::Step {
-                    step,
-                    time: t,
-                    source: StepError::Remote(format!(
-                        "dt collapse: the CFL step {dt:.3e} s is below dt_min = {:.3e} s",
-                        case.numerics.dt_min
-                    )),
-                });
-            }
+            dt = dt_controller.next(case, dt_bound, step, t)?;
+            dt_controller.last_dt = dt;
         }
         dt = dt.min(end - t).max(1e-12);
 
@@ -254,8 +248,9 @@ pub fn run(
                     source,
                 })?;
             q_fluid = report.q_fluid;
-            n_fluid = report.fluid;
             last_imbalance = report.imbalance;
+            dt_controller.observe(report.max_speed, report.max_accel);
+            n_fluid = report.fluid;
             if case.output.surge_front {
                 front = f.front_x(&domain, &pose_new);
             }
@@ -352,6 +347,7 @@ pub fn run(
         mean_halo_s: sums.halo_s / n,
         mean_step_s: sum_wall / n,
         mean_iterations: sums.ppe.iterations as f64 / n,
+        pattern_reused: fluid.as_ref().map_or(0, |f| f.ppe_pattern_reused()),
     })
 }
 
@@ -365,17 +361,53 @@ fn accumulate(sum: &mut StepReport, r: &StepReport) {
     sum.ppe.iterations += r.ppe.iterations;
 }
 
-fn sums_last_speed(fluid: &Option<Fluid>, domain: &Domain) -> f64 {
-    let local = fluid
-        .as_ref()
-        .map(|f| {
-            (0..f.p.n_owned)
-                .filter(|&i| f.p.kind[i] == Kind::Fluid)
-                .map(|i| f.p.vel[i].norm())
-                .fold(0.0, f64::max)
-        })
-        .unwrap_or(0.0);
-    domain.max_f64(local)
+/// The CFL policy: dt = min(cfl l0 / v_max, 0.25 sqrt(l0 / a_max), 0.25 l0^2 / nu, the roll-ODE bound,
+/// dt_max, 1.1 x the last dt), from the last step's maxima (identical on every rank: they are reduced in the step).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DtController {
+    pub v_max: f64,
+    pub a_max: f64,
+    /// The last step taken; dt grows by at most 10% a step from the case's dt, so the start and the
+    /// recovery after an impact are not taken in one jump.
+    pub last_dt: f64,
+}
+
+impl DtController {
+    pub fn observe(&mut self, v_max: f64, a_max: f64) {
+        self.v_max = v_max;
+        self.a_max = a_max;
+    }
+
+    pub fn next(&self, case: &Case, ode_bound: f64, step: u64, t: f64) -> Result<f64, SimError> {
+        let l0 = case.numerics.l0;
+        let bound = |num: f64, den: f64| if den > 0.0 { num / den } else { f64::INFINITY };
+        let cfl = bound(case.numerics.cfl * l0, self.v_max);
+        let force = 0.25 * bound(l0, self.a_max).sqrt();
+        let visc = bound(0.25 * l0 * l0, case.fluid.kinematic_viscosity);
+        let grow = if self.last_dt > 0.0 {
+            1.1 * self.last_dt
+        } else {
+            case.numerics.dt
+        };
+        let dt = cfl
+            .min(force)
+            .min(visc)
+            .min(ode_bound)
+            .min(case.dt_max())
+            .min(grow);
+        if dt < case.numerics.dt_min {
+            return Err(SimError::Step {
+                step,
+                time: t,
+                source: StepError::Remote(format!(
+                    "dt collapse: the step bound {dt:.3e} s is below numerics.dt_min = {:.3e} s \
+                     (v_max {:.3} m/s, a_max {:.3} m/s2)",
+                    case.numerics.dt_min, self.v_max, self.a_max
+                )),
+            });
+        }
+        Ok(dt)
+    }
 }
 
 /// Writes fluid and wall particles (dummies are left out: they only complete the number density).

@@ -190,12 +190,20 @@ fn antiroll_2d_np1_np2_phi_history() {
 #[test]
 fn ppe_solution_np1_np2_one_step() {
     // One step: the same system on one and two ranks; the pressures agree to the solver tolerance.
-    // CG stops at a preconditioned residual of rtol |b|; with BoomerAMG the preconditioned operator is
-    // well conditioned (6-7 iterations to 1e-12), so the solutions differ by a small multiple of rtol.
-    // Bound: 100 rtol of the largest pressure (measured: 0.9 rtol).
+    // BoomerAMG, not the cases' Jacobi: its hierarchy depends on the partition, so the two solves take
+    // different paths and meet only at the tolerance. CG stops at a preconditioned residual of rtol |b|;
+    // the AMG-preconditioned operator is well conditioned (6-7 iterations to 1e-12), so the solutions
+    // differ by a small multiple of rtol. Bound: 100 rtol of the largest pressure (measured: 0.9 rtol).
     let case = "cases/antiroll_2d.toml";
     let sets = ["numerics.l0=0.008", "output.snapshot_interval=2e-4"];
-    let extra = ["--max-steps", "1", "-ksp_rtol", "1e-12"];
+    let extra = [
+        "--max-steps",
+        "1",
+        "-ksp_rtol",
+        "1e-12",
+        "-pc_type",
+        "hypre",
+    ];
     let a = run("dist_ppe_np1", 0, case, &sets, &extra);
     let b = run("dist_ppe_np2", 2, case, &sets, &extra);
     let (ka, kb) = (by_id(&a.last), by_id(&b.last));

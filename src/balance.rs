@@ -9,9 +9,9 @@ use serde::{Deserialize, Serialize};
 
 fn default_threshold() -> f64 {
     // Rebalance when the busiest rank holds 5% more unknowns than the mean. A rebalance costs one
-    // 4096-bin all-reduce and one migration of the particles between the old and the new cut, less than a
-    // step's halo exchange, so a low threshold is cheap; sloshing moves the balance by more than 5% within
-    // a period (0.4 m of water sweeps across the cut), so a lower one would rebalance all the time.
+    // 4096-bin all-reduce and one migration of the particles between the old and the new cut (a few
+    // columns of particles, like one step's ghost build), so a low threshold is cheap; but sloshing moves
+    // the balance by more than 5% within a period, so a lower one would rebalance at nearly every check.
     0.05
 }
 

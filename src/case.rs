@@ -391,6 +391,9 @@ pub struct Case {
     /// Slab cuts and load balance (`crate::balance`).
     #[serde(default)]
     pub domain: crate::balance::DomainSpec,
+    /// Pressure probes and wave gauges (`[[probes]]`), see probes.rs.
+    #[serde(default)]
+    pub probes: Vec<crate::probes::ProbeSpec>,
     /// Directory of the case file; data paths are relative to it.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -711,7 +714,7 @@ impl Case {
         self.domain
             .validate(self.tank.length)
             .map_err(|(key, reason)| self.bad(&key, reason))?;
-        Ok(())
+        crate::probes::validate(self)
     }
 
     fn validate_signal(&self, key: &str, s: &SignalSpec) -> Result<(), CaseError> {

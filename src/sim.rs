@@ -10,6 +10,8 @@ use crate::motion::{Motion, MotionSample};
 use crate::particles::{build_lattice, Kind};
 use crate::petsc::Petsc;
 use crate::ppe::{PpeError, PpeSolver};
+use crate::probes::Probes;
+use crate::progress::{self, Progress};
 use crate::stages::{enter, Stages};
 use crate::step::{Fluid, FluidParams, StepError, StepReport};
 use std::path::{Path, PathBuf};
@@ -59,6 +61,7 @@ pub fn series_columns(surge_front: bool) -> Vec<String> {
         "q_excitation",
         "q_damp",
         "fluid_x_c",
+        "q_fluid_momentum",
         "imbalance",
         "wall_time",
         "t_neighbors",
@@ -178,7 +181,9 @@ pub fn run(
         fluid = Some(f);
     }
 
-    let columns = series_columns(case.output.surge_front);
+    let probes = Probes::from_case(case, fluid.as_ref().map_or(0.0, |f| f.lap.re));
+    let mut columns = series_columns(case.output.surge_front);
+    columns.extend(probes.columns());
     let mut series = if root {
         Some(SeriesWriter::create(out, columns.clone())?)
     } else {
@@ -195,7 +200,7 @@ pub fn run(
     let mut sum_wall = 0.0;
     let end = case.numerics.end_time;
     let dt_bound = motion.dt_bound();
-    let mut last_report = Instant::now();
+    let mut progress = Progress::new(root && !opts.quiet, end);
     let mut n_fluid = 0;
     let mut pending_motion = [0.0; MotionSample::LEN];
     let mut last_imbalance = 1.0;
@@ -263,8 +268,14 @@ pub fn run(
         sum_wall += wall_step;
 
         let io = enter(&Some(stages), |s| s.io);
+        let row_due = step.is_multiple_of(case.output.series_every as u64);
+        // Collective (every rank evaluates), only on the steps that write a row.
+        let probe_values = match fluid.as_ref() {
+            Some(f) if row_due && !probes.is_empty() => probes.evaluate(&domain, &f.p, &pose_new),
+            _ => probes.dry(),
+        };
         if let Some(s) = series.as_mut() {
-            if step.is_multiple_of(case.output.series_every as u64) {
+            if row_due {
                 let mut row = vec![
                     t,
                     dt,
@@ -286,6 +297,7 @@ pub fn run(
                     sample.q_excitation,
                     sample.q_damp,
                     report.fluid_x_c,
+                    report.q_fluid_momentum,
                     report.imbalance,
                     wall_step,
                     report.neighbors_s,
@@ -301,6 +313,7 @@ pub fn run(
                 if case.output.surge_front {
                     row.push(front);
                 }
+                row.extend_from_slice(&probe_values);
                 s.push(&row)?;
             }
         }
@@ -311,26 +324,18 @@ pub fn run(
             }
         }
         drop(io);
-        if root && !opts.quiet && last_report.elapsed().as_secs_f64() > 5.0 {
-            last_report = Instant::now();
-            let el = wall0.elapsed().as_secs_f64();
-            let eta = el / t * (end - t);
-            eprintln!(
-                "t = {t:.4}/{end:.3} s  step {step}  {:.1} steps/s  {:.1} s wall per s  ETA {eta:.0} s  PPE its {}  phi {:.3} deg",
-                step as f64 / el,
-                el / t,
-                report.ppe.iterations,
-                sample.phi.to_degrees()
-            );
-        }
+        progress.update(progress::Sample {
+            t,
+            step,
+            ppe_iterations: report.ppe.iterations,
+            phi: sample.phi,
+        });
     }
+    progress.finish();
     let _ = pose;
 
     if let Some(s) = series {
         s.finish()?;
-    }
-    if root && !xdmf.is_empty() {
-        io::write_xdmf(out, &xdmf)?;
     }
     let n = step.max(1) as f64;
     Ok(RunSummary {
@@ -464,5 +469,21 @@ fn write_snapshot(
         n_particles: total,
         dim,
     });
+    // Rewritten (atomically) after every snapshot, so an interrupted run still has a valid index of its
+    // complete snapshots. Only rank 0 writes; all ranks agree on the outcome so none is left waiting.
+    let local = if domain.rank() == 0 {
+        io::write_xdmf(dir, xdmf).err()
+    } else {
+        None
+    };
+    if domain.any(local.is_some()) {
+        return Err(match local {
+            Some(e) => SimError::Io(e),
+            None => SimError::OutputDir {
+                dir: dir.display().to_string(),
+                reason: "rank 0 could not write the XDMF index".into(),
+            },
+        });
+    }
     Ok(())
 }

@@ -145,6 +145,9 @@ pub struct StepReport {
     pub rebuilt_lists: bool,
     /// World-frame horizontal offset of the fluid's centroid from the roll axis, m.
     pub fluid_x_c: f64,
+    /// Check on q_fluid from momentum: -(dL/dt) + the moment of the fluid's weight, N m (L the fluid's
+    /// angular momentum about the axis). It holds every force on the fluid: pressure, collisions, viscosity.
+    pub q_fluid_momentum: f64,
 }
 
 pub struct Fluid<'p> {
@@ -356,6 +359,7 @@ impl<'p> Fluid<'p> {
         let n_owned = self.p.n_owned;
 
         report.neighbors_s += self.build_lists();
+        let l_start = self.angular_momentum(pose_new);
 
         // Predictor: viscosity and gravity at r^n.
         let t_ops = Timed::start(&self.stages, |s| s.operators);
@@ -578,6 +582,7 @@ impl<'p> Fluid<'p> {
         let mass = prm.mass();
         let mut counts = (0u64, 0u64, 0u64);
         let mut fault: Option<StepError> = None;
+        // i indexes a dozen per-particle arrays of self; an iterator over one of them would not help.
         for i in 0..n_owned {
             match self.p.kind[i] {
                 Kind::Fluid => counts.0 += 1,
@@ -685,7 +690,24 @@ impl<'p> Fluid<'p> {
         report.surface = domain.sum_u64(counts.2);
         report.fluid_x_c = domain.sum_f64(xsum) / (report.fluid.max(1) as f64);
         report.ghost_ratio = domain.max_f64((n_local - n_owned) as f64 / n_owned.max(1) as f64);
+        let dl = domain.sum_f64(self.angular_momentum(pose_new) - l_start);
+        // Moment of the weight: sum m (x - c_x) (-g) about z.
+        let weight = -mass * prm.gravity * domain.sum_f64(xsum);
+        report.q_fluid_momentum = -dl / dt + weight;
         Ok(report)
+    }
+
+    /// Angular momentum about the roll axis (z) of the owned fluid particles.
+    fn angular_momentum(&self, pose: &Pose) -> f64 {
+        let m = self.params.mass();
+        let c = pose.center;
+        (0..self.p.n_owned)
+            .filter(|&i| self.p.kind[i] == Kind::Fluid)
+            .map(|i| {
+                let (r, v) = (self.p.pos[i] - c, self.p.vel[i]);
+                m * (r.x * v.y - r.y * v.x)
+            })
+            .sum()
     }
 
     /// Moment about the roll axis of the fluid's pressure on the wetted inner walls (README "fluid moment"):

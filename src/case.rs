@@ -394,6 +394,9 @@ pub struct Case {
     pub output: OutputSpec,
     #[serde(default)]
     pub solver: SolverSpec,
+    /// Slab cuts and load balance (`crate::balance`).
+    #[serde(default)]
+    pub domain: crate::balance::DomainSpec,
     /// Pressure probes and wave gauges (`[[probes]]`), see probes.rs.
     #[serde(default)]
     pub probes: Vec<crate::probes::ProbeSpec>,
@@ -749,6 +752,9 @@ impl Case {
                 return Err(self.bad(key, format!("{v:?} is not a PETSc type name")));
             }
         }
+        self.domain
+            .validate(self.tank.length)
+            .map_err(|(key, reason)| self.bad(&key, reason))?;
         crate::probes::validate(self)
     }
 

@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 /// File name of the checkpoint inside the output directory.
 pub const CHECKPOINT_NAME: &str = "checkpoint.h5";
 /// Bumped when the layout changes; older files are refused with a clear message.
-pub const FORMAT_VERSION: u64 = 2;
+pub const FORMAT_VERSION: u64 = 3;
 
 /// Scalars of the run driver that a restart needs (the particles travel separately).
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -48,6 +48,8 @@ pub struct RunState {
     pub xdmf: Vec<XdmfEntry>,
     /// The CFL controller: the last step's largest speed and acceleration, and the last dt.
     pub dt_controller: [f64; 3],
+    /// The load balancer: rebalances so far and the last step's imbalance (it decides the next one).
+    pub balance: [f64; 2],
 }
 
 /// What [`read`] hands back to one rank.
@@ -346,6 +348,8 @@ fn write_tmp(tmp: &Path, c: &Contents) -> Result<(), IoError> {
     f64_attr("dt_v_max", s.dt_controller[0])?;
     f64_attr("dt_a_max", s.dt_controller[1])?;
     f64_attr("dt_last", s.dt_controller[2])?;
+    f64_attr("rebalances", s.balance[0])?;
+    f64_attr("last_imbalance", s.balance[1])?;
     u64_attr("has_roll", u64::from(s.roll.is_some()))?;
     let roll = s.roll.unwrap_or([0.0; 3]);
     f64_attr("roll_phi", roll[0])?;
@@ -557,6 +561,7 @@ fn read_local(domain: &Domain, path: &Path, case: &Case) -> Result<Restored, Che
             f64_attr("dt_a_max")?,
             f64_attr("dt_last")?,
         ],
+        balance: [f64_attr("rebalances")?, f64_attr("last_imbalance")?],
     };
 
     let counts = read_u64("rank_counts")?;

@@ -232,6 +232,8 @@ pub struct Domain {
     x_max: f64,
     bounds: Vec<f64>,
     ghosts: Option<GhostSet>,
+    /// Particles that changed rank in the last `migrate`, all ranks.
+    migrated: u64,
 }
 
 impl Domain {
@@ -252,7 +254,13 @@ impl Domain {
             x_max,
             bounds,
             ghosts: None,
+            migrated: 0,
         }
+    }
+
+    /// Particles that changed rank in the last `migrate`, summed over ranks.
+    pub fn last_migrated(&self) -> u64 {
+        self.migrated
     }
 
     pub fn rank(&self) -> usize {
@@ -348,6 +356,8 @@ impl Domain {
         }
         self.agree(local_err, "migrate")?;
 
+        let leavers = out.iter().map(|b| b.len() / RECORD).sum::<usize>() as u64;
+        self.migrated = self.sum_u64(leavers);
         let send_counts: Vec<Count> = out.iter().map(|b| b.len() as Count).collect();
         let mut recv_counts: Vec<Count> = vec![0; self.size];
         self.comm
@@ -712,6 +722,15 @@ impl Domain {
     /// # Panics
     /// If `weight` is shorter than `p.n_owned`.
     pub fn rebalance(&mut self, p: &Particles, weight: &[f64]) -> f64 {
+        self.rebalance_min_width(p, weight, 0.0)
+    }
+
+    /// `rebalance`, keeping every interior slab at least `min_width` wide (the ghost halo, which
+    /// `build_ghosts` requires): cuts that would come closer are pushed up in turn. Collective.
+    ///
+    /// # Panics
+    /// If `weight` is shorter than `p.n_owned`.
+    pub fn rebalance_min_width(&mut self, p: &Particles, weight: &[f64], min_width: f64) -> f64 {
         assert!(
             weight.len() >= p.n_owned,
             "rank {}: rebalance got {} weights for {} owned particles",
@@ -770,10 +789,17 @@ impl Domain {
         }
         bounds[0] = self.x_min;
         bounds[self.size] = self.x_max;
-        // Keep them non-decreasing even with the edge choice above.
+        // Keep them non-decreasing even with the edge choice above, and interior slabs (1..size-1)
+        // at least min_width wide.
         for k in 1..=self.size {
-            if bounds[k] < bounds[k - 1] {
-                bounds[k] = bounds[k - 1];
+            let interior = k >= 2 && k < self.size;
+            let floor = if interior {
+                bounds[k - 1] + min_width.max(0.0)
+            } else {
+                bounds[k - 1]
+            };
+            if bounds[k] < floor {
+                bounds[k] = floor;
             }
         }
         self.bounds = bounds;

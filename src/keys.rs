@@ -108,6 +108,9 @@ pub const KEYS: &[Key] = &[
     k("solver.max_iterations", "", T("500"), "PPE iteration limit"),
     k("solver.initial_guess", "", T("\"previous\""), "`\"previous\"` (last step's pressure) or `\"zero\"`"),
     k("solver.reuse_preconditioner", "solves", T("1"), "rebuild the preconditioner every this many solves (always when the unknowns change)"),
+    k("domain.rebalance_threshold", "", T("0.05"), "rebalance the slabs when max/mean of the PPE unknowns per rank exceeds 1 + this"),
+    k("domain.rebalance_every", "steps", T("10"), "check the imbalance every this many steps (0: never rebalance)"),
+    k("domain.initial_cuts", "m", Unset("equal-width slabs"), "interior slab cuts from the left wall at the start, ranks - 1 increasing values (tests, studies)"),
     k("probes.name", "", R, "`[[probes]]`, one table per probe: the series column is `probe_<name>`"),
     k("probes.kind", "", R, "`\"pressure\"` (Pa) or `\"wave_gauge\"` (free-surface elevation, m)"),
     k("probes.frame", "", T("\"tank\""), "`\"tank\"`: moves with the tank; `\"fixed\"`: world coordinates"),
@@ -307,14 +310,16 @@ directory = "out/x"
             (MINIMAL_FIXED, "output"),
             (MINIMAL_FIXED, "probes"),
         ];
-        let mut with_solver = table_of(MINIMAL_FIXED);
-        with_solver.insert("solver".into(), toml::Value::Table(toml::Table::new()));
-        let with_solver = to_text(&with_solver);
-        for (base, section) in sections
-            .iter()
-            .copied()
-            .chain([(with_solver.as_str(), "solver")])
-        {
+        let with = |section: &str| {
+            let mut t = table_of(MINIMAL_FIXED);
+            t.insert(section.into(), toml::Value::Table(toml::Table::new()));
+            to_text(&t)
+        };
+        let (with_solver, with_domain) = (with("solver"), with("domain"));
+        for (base, section) in sections.iter().copied().chain([
+            (with_solver.as_str(), "solver"),
+            (with_domain.as_str(), "domain"),
+        ]) {
             assert_eq!(
                 accepted(base, section),
                 documented(&format!("{section}.")),

@@ -1,6 +1,7 @@
 //! mps-petsc: an MPI-parallel, PETSc-backed MPS solver for free-surface flow in rolling tanks.
 pub mod analysis;
 pub mod audit;
+pub mod balance;
 pub mod case;
 pub mod checkpoint;
 pub mod cli;
@@ -24,4 +25,5 @@ pub mod report;
 pub mod roll;
 pub mod selftest;
 pub mod sim;
+pub mod stages;
 pub mod step;

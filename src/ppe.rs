@@ -6,6 +6,7 @@
 
 use crate::case::{InitialGuess, SolverSpec};
 use crate::petsc::{Ksp, KspSettings, Matrix, Petsc, PetscError, PetscInt, Vector};
+use crate::stages::{enter, Stages};
 use mpi::topology::SimpleCommunicator;
 use std::time::Instant;
 
@@ -77,7 +78,8 @@ pub struct PpeStats {
     pub setup_s: f64,
     /// Seconds in KSPSolve.
     pub solve_s: f64,
-    /// Mallocs during assembly (0 when preallocation is exact).
+    /// Mallocs during assembly from MatGetInfo, summed over ranks (0: the preallocation was exact;
+    /// anything else is an error, so a row-count bug cannot hide as slow assembly).
     pub mallocs: f64,
 }
 
@@ -90,6 +92,8 @@ pub enum PpeError {
         iterations: usize,
         residual: f64,
     },
+    #[error("PPE assembly needed {mallocs} mallocs (MatGetInfo): the preallocation is not exact")]
+    Mallocs { mallocs: f64 },
     #[error(transparent)]
     Petsc(#[from] PetscError),
 }
@@ -111,7 +115,7 @@ pub fn set_tuned_hypre_defaults(petsc: &Petsc, dim: usize) -> Result<(), PetscEr
 pub struct PpeSolver<'p> {
     petsc: &'p Petsc<'p>,
     ksp: Ksp<'p>,
-    check_mallocs: bool,
+    stages: Option<Stages>,
     reuse_every: usize,
     solves_since_setup: usize,
     dump: Option<DumpPlan>,
@@ -158,7 +162,6 @@ impl<'p> PpeSolver<'p> {
         };
         let ksp = Ksp::new(petsc, comm, &settings)?;
         let refill_ok = ksp.types()?.1 != "hypre";
-        let check_mallocs = petsc.has_option("-mps_check_mallocs")?;
         let dump = petsc.option_value("-mps_dump_ppe")?.map(|dir| DumpPlan {
             dir: dir.into(),
             every: 1,
@@ -185,7 +188,7 @@ impl<'p> PpeSolver<'p> {
         Ok(PpeSolver {
             petsc,
             ksp,
-            check_mallocs,
+            stages: None,
             reuse_every: spec.reuse_preconditioner.max(1),
             solves_since_setup: 0,
             dump,
@@ -201,6 +204,11 @@ impl<'p> PpeSolver<'p> {
         Ok(self.ksp.types()?)
     }
 
+    /// Logs assembly, AMG setup and solve in their PETSc stages from now on.
+    pub fn set_stages(&mut self, stages: Stages) {
+        self.stages = Some(stages);
+    }
+
     /// Assembles and solves; writes the solution of this rank's rows into `solution`.
     pub fn solve(
         &mut self,
@@ -209,6 +217,7 @@ impl<'p> PpeSolver<'p> {
         solution: &mut [f64],
     ) -> Result<PpeStats, PpeError> {
         let t0 = Instant::now();
+        let stage = enter(&self.stages, |s| s.assembly);
         let n = sys.rows();
         let lo = sys.first_row as PetscInt;
         let hi = (sys.first_row + n) as PetscInt;
@@ -251,11 +260,11 @@ impl<'p> PpeSolver<'p> {
             a.set_row(lo + r as PetscInt, &sys.cols[s..e], &sys.vals[s..e])?;
         }
         a.assemble()?;
-        let mallocs = if self.check_mallocs {
-            a.info()?.mallocs
-        } else {
-            0.0
-        };
+        // MatGetInfo is collective, so every rank sees the same sum and fails together.
+        let mallocs = a.info()?.mallocs;
+        if mallocs != 0.0 {
+            return Err(PpeError::Mallocs { mallocs });
+        }
         let mut b = Vector::new(self.petsc, comm, n)?;
         b.copy_from(&sys.rhs)?;
         let mut x = Vector::new(self.petsc, comm, n)?;
@@ -267,15 +276,20 @@ impl<'p> PpeSolver<'p> {
                 a.dump_binary(comm, &path, &[&b, &x])?;
             }
         }
+        drop(stage);
         let t1 = Instant::now();
+        let stage = enter(&self.stages, |s| s.amg_setup);
         let reuse = self.solves_since_setup > 0 && self.solves_since_setup < self.reuse_every;
         if self.ksp.set_operator(comm, &a, reuse)? {
             self.solves_since_setup = 0;
         }
         self.solves_since_setup += 1;
         self.ksp.set_up()?;
+        drop(stage);
         let t2 = Instant::now();
+        let stage = enter(&self.stages, |s| s.solve);
         let stats = self.ksp.solve(&b, &mut x)?;
+        drop(stage);
         let t3 = Instant::now();
         x.with_slice(|s| solution[..n].copy_from_slice(s))?;
         self.last = Some(LastMatrix {

@@ -1,5 +1,6 @@
 //! The run driver: case -> particles -> step -> PPE -> coupling -> output.
 
+use crate::balance::{BalanceError, Balancer};
 use crate::case::{Case, DtPolicy};
 use crate::checkpoint::{self, CheckpointError, RunState};
 use crate::domain::Domain;
@@ -13,6 +14,7 @@ use crate::petsc::Petsc;
 use crate::ppe::{PpeError, PpeSolver};
 use crate::probes::Probes;
 use crate::progress::{self, Progress};
+use crate::stages::{enter, Stages};
 use crate::step::{Fluid, FluidParams, StepError, StepReport};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -51,6 +53,8 @@ pub enum SimError {
         source: Box<SimError>,
         kept: String,
     },
+    #[error(transparent)]
+    Balance(#[from] BalanceError),
 }
 
 /// Series columns, in order. The README documents each one.
@@ -86,6 +90,10 @@ pub fn series_columns(surge_front: bool) -> Vec<String> {
         "t_halo",
         "n_through_wall",
         "n_wall_guard",
+        "rebalances",
+        "migrated",
+        "ghost_ratio",
+        "ppe_mallocs",
     ];
     if surge_front {
         c.push("front_x");
@@ -151,6 +159,8 @@ pub fn run(
     let center = Vec3::new(0.5 * case.tank.length, case.tank.axis_height, 0.0);
     let mut domain = Domain::new(world.duplicate(), -8.0 * l0, case.tank.length + 8.0 * l0);
     let root = domain.rank() == 0;
+    let mut balancer = Balancer::new(&case.domain, &case.file, &mut domain)?;
+    let stages = Stages::register(petsc).map_err(PpeError::from)?;
 
     // Output directory: rank 0 creates it; every rank learns whether it worked.
     let out = &opts.out_dir;
@@ -213,6 +223,7 @@ pub fn run(
         let ppe = PpeSolver::new(petsc, domain.comm(), &case.solver, dim)?;
         let mut f = Fluid::new(params, case, particles, layers, ppe);
         f.inject = inject;
+        f.set_stages(stages);
         // -mps_reorder_every K sorts the owned particles by cell every K steps. Off by default: the
         // lattice order is already cell-local and sorting measured slower (README "fast step").
         f.skip_far_walls = !petsc
@@ -275,11 +286,13 @@ pub fn run(
     let ck_path = out.join(checkpoint::CHECKPOINT_NAME);
     let mut last_checkpoint: Option<(u64, f64)> = None;
     let mut restored_dt: Option<[f64; 3]> = None;
+    let mut restored_balance: Option<[f64; 2]> = None;
     if let Some(r) = restored {
         t = r.state.t;
         step = r.state.step;
         q_fluid = r.state.q_fluid;
         restored_dt = Some(r.state.dt_controller);
+        restored_balance = Some(r.state.balance);
         xdmf = r.state.xdmf;
         next_snapshot = r.state.next_snapshot;
         next_checkpoint = r.state.next_checkpoint;
@@ -297,6 +310,11 @@ pub fn run(
     let mut pending_motion = [0.0; MotionSample::LEN];
     let mut dt_controller =
         restored_dt.map_or_else(DtController::default, DtController::from_array);
+    let mut last_imbalance = 1.0;
+    if let Some([count, imbalance]) = restored_balance {
+        balancer.count = count as u64;
+        last_imbalance = imbalance;
+    }
 
     if let Some(f) = fluid.as_ref() {
         if snap_dt > 0.0 && !restarted {
@@ -335,6 +353,7 @@ pub fn run(
             next_checkpoint,
             xdmf: Vec::new(),
             dt_controller: dt_controller.to_array(),
+            balance: [balancer.count as f64, last_imbalance],
         };
         pre_rows = series.as_ref().map_or(0, |s| s.len());
         let step_t0 = Instant::now();
@@ -385,16 +404,29 @@ pub fn run(
         dt = dt.min(end - t).max(1e-12);
 
         // Rank 0 integrates the roll equation; the pose is broadcast to all ranks.
+        let ode = enter(&Some(stages), |s| s.ode);
         if root {
             pending_motion = motion.advance(t, dt, q_fluid).to_array();
         }
         domain.broadcast_f64s(0, &mut pending_motion);
+        drop(ode);
         sample = MotionSample::from_array(&pending_motion);
         let pose_new = Pose::new(sample.phi, sample.phi_dot, center);
 
         let mut report = StepReport::default();
         let mut front = f64::NAN;
         if let Some(f) = fluid.as_mut() {
+            // The imbalance is the last step's global value, so all ranks take the same branch.
+            if balancer.due(step, last_imbalance, domain.size()) {
+                if let Err(e) = f.rebalance(&mut domain) {
+                    break Err(SimError::Step {
+                        step,
+                        time: t,
+                        source: e.into(),
+                    });
+                }
+                balancer.count += 1;
+            }
             report = match f.step(&mut domain, dt, &pose_new, step, t) {
                 Ok(r) => r,
                 Err(source) => {
@@ -406,6 +438,7 @@ pub fn run(
                 }
             };
             q_fluid = report.q_fluid;
+            last_imbalance = report.imbalance;
             dt_controller.observe(report.max_speed, report.max_accel);
             n_fluid = report.fluid;
             if case.output.surge_front {
@@ -420,6 +453,7 @@ pub fn run(
         sum_wall += wall_step;
         let mut series_error: Option<IoError> = None;
 
+        let io = enter(&Some(stages), |s| s.io);
         let row_due = step.is_multiple_of(case.output.series_every as u64);
         // Collective (every rank evaluates), only on the steps that write a row.
         let probe_values = match fluid.as_ref() {
@@ -459,6 +493,10 @@ pub fn run(
                     report.halo_s,
                     report.through_wall as f64,
                     report.wall_guard as f64,
+                    balancer.count as f64,
+                    report.migrated as f64,
+                    report.ghost_ratio,
+                    report.ppe.mallocs,
                 ];
                 if case.output.surge_front {
                     row.push(front);
@@ -499,6 +537,7 @@ pub fn run(
                 &series,
                 RunState {
                     dt_controller: dt_controller.to_array(),
+                    balance: [balancer.count as f64, last_imbalance],
                     ..state_now(
                         t,
                         step,
@@ -514,6 +553,7 @@ pub fn run(
             }
             last_checkpoint = Some((step, t));
         }
+        drop(io);
         progress.update(progress::Sample {
             t,
             step,
@@ -593,6 +633,7 @@ pub fn run(
             &series,
             RunState {
                 dt_controller: dt_controller.to_array(),
+                balance: [balancer.count as f64, last_imbalance],
                 ..state_now(
                     t,
                     step,
@@ -677,6 +718,7 @@ fn state_now(
         next_checkpoint,
         xdmf: xdmf.to_vec(),
         dt_controller: [0.0; 3],
+        balance: [0.0, 1.0],
     }
 }
 

@@ -15,7 +15,7 @@ use crate::operators::{divergence_pair, gradient_pair, kernel, LatticeConstants}
 use crate::particles::{BoundaryLayers, Kind, Particles};
 use crate::petsc::PetscInt;
 use crate::ppe::{PpeError, PpeSolver, PpeStats, PpeSystem};
-use std::time::Instant;
+use crate::stages::{Stages, Timed};
 
 /// Physical and numerical constants of the fluid step.
 #[derive(Debug, Clone)]
@@ -185,6 +185,10 @@ pub struct StepReport {
     pub operators_s: f64,
     /// Local PPE unknowns max/mean over ranks.
     pub imbalance: f64,
+    /// Particles that changed rank at the start of the step.
+    pub migrated: u64,
+    /// Ghosts per owned particle, the largest over ranks (0 on one rank): the halo-to-interior ratio.
+    pub ghost_ratio: f64,
     pub rebuilt_lists: bool,
     /// World-frame horizontal offset of the fluid's centroid from the roll axis, m.
     pub fluid_x_c: f64,
@@ -235,6 +239,7 @@ pub struct Fluid<'p> {
     count0: usize,
     /// Test-only fault injection (crate::fault).
     pub inject: Option<Injection>,
+    stages: Option<Stages>,
 }
 
 impl<'p> Fluid<'p> {
@@ -277,7 +282,28 @@ impl<'p> Fluid<'p> {
             halo_width,
             count0,
             inject: None,
+            stages: None,
         }
+    }
+
+    /// Logs the step's phases in PETSc stages (`-log_view`) from now on.
+    pub fn set_stages(&mut self, stages: Stages) {
+        self.stages = Some(stages);
+        self.ppe.set_stages(stages);
+    }
+
+    /// Moves the slab cuts so every rank holds about the same number of PPE unknowns (those of the
+    /// last step), then migrates. Collective. Returns the imbalance before.
+    pub fn rebalance(&mut self, domain: &mut Domain) -> Result<f64, DomainError> {
+        let t = Timed::start(&self.stages, |s| s.halo);
+        let n = self.p.n_owned;
+        let weight: Vec<f64> = (0..n)
+            .map(|i| f64::from(self.ppe_index.get(i).is_some_and(|&k| k >= 0)))
+            .collect();
+        let before = domain.rebalance_min_width(&self.p, &weight, self.halo_width);
+        domain.migrate(&mut self.p)?;
+        t.stop();
+        Ok(before)
     }
 
     /// Sets the hydrostatic pressure rho g (level - y) as the first initial guess.
@@ -348,7 +374,7 @@ impl<'p> Fluid<'p> {
     }
 
     fn build_lists(&mut self) -> f64 {
-        let t = Instant::now();
+        let t = Timed::start(&self.stages, |s| s.neighbours);
         let re_max = self.nd.re.max(self.lap.re);
         let cell = re_max + self.params.skin;
         self.mark_scene(cell);
@@ -360,7 +386,7 @@ impl<'p> Fluid<'p> {
             cell,
             self.params.dim,
         );
-        t.elapsed().as_secs_f64()
+        t.stop()
     }
 
     /// Advances the fluid by dt with the tank moving from its current pose to `pose_new`.
@@ -379,13 +405,14 @@ impl<'p> Fluid<'p> {
         let gvec = Vec3::new(0.0, -prm.gravity, 0.0);
 
         // Ownership and ghosts at r^n.
-        let t = Instant::now();
+        let t = Timed::start(&self.stages, |s| s.halo);
         domain.migrate(&mut self.p)?;
+        report.migrated = domain.last_migrated();
         if self.reorder_every > 0 && step.is_multiple_of(self.reorder_every) {
             self.p.sort_by_cell(self.nd.re.max(self.lap.re));
         }
         domain.build_ghosts(&mut self.p, self.halo_width)?;
-        report.halo_s += t.elapsed().as_secs_f64();
+        report.halo_s += t.stop();
         let n_local = self.p.len();
         let n_owned = self.p.n_owned;
 
@@ -393,7 +420,7 @@ impl<'p> Fluid<'p> {
         let l_start = self.angular_momentum(pose_new);
 
         // Predictor: viscosity and gravity at r^n.
-        let t_ops = Instant::now();
+        let t_ops = Timed::start(&self.stages, |s| s.operators);
         self.ustar.clear();
         self.ustar.extend_from_slice(&self.p.vel);
         self.u_old.clear();
@@ -437,19 +464,19 @@ impl<'p> Fluid<'p> {
                 self.p.vel[i] = self.ustar[i];
             }
         }
-        report.operators_s += t_ops.elapsed().as_secs_f64();
-        let t = Instant::now();
+        report.operators_s += t_ops.stop();
+        let t = Timed::start(&self.stages, |s| s.halo);
         domain.update_ghosts_vec3(&mut self.p.pos, n_owned)?;
         domain.update_ghosts_vec3(&mut self.p.vel, n_owned)?;
         let max_disp = domain.max_f64(max_disp2.sqrt());
-        report.halo_s += t.elapsed().as_secs_f64();
+        report.halo_s += t.stop();
         if max_disp > 0.5 * prm.skin {
             report.neighbors_s += self.build_lists();
             report.rebuilt_lists = true;
         }
 
         // Number density, free surface, active walls at r*.
-        let t_ops = Instant::now();
+        let t_ops = Timed::start(&self.stages, |s| s.operators);
         self.number_density.clear();
         self.number_density.resize(n_local, 0.0);
         self.surface.clear();
@@ -543,8 +570,8 @@ impl<'p> Fluid<'p> {
                 n_unknown += 1;
             }
         }
-        report.operators_s += t_ops.elapsed().as_secs_f64();
-        let t = Instant::now();
+        report.operators_s += t_ops.stop();
+        let t = Timed::start(&self.stages, |s| s.halo);
         let offset = domain.exclusive_scan_u64(n_unknown);
         report.unknowns = domain.sum_u64(n_unknown);
         report.imbalance = domain.imbalance(n_unknown as f64);
@@ -571,10 +598,10 @@ impl<'p> Fluid<'p> {
                 self.ppe_index[i] = -2;
             }
         }
-        report.halo_s += t.elapsed().as_secs_f64();
+        report.halo_s += t.stop();
 
         // Assembly of -lap P + P/(c dt)^2 = -b + P^n/(c dt)^2 (see README "PPE").
-        let t_ops = Instant::now();
+        let t_ops = Timed::start(&self.stages, |s| s.operators);
         let rho = prm.density;
         let kc = 1.0 / (prm.sound_speed * dt).powi(2);
         self.sys.clear();
@@ -619,7 +646,7 @@ impl<'p> Fluid<'p> {
             let prev = self.p.pressure[i];
             self.sys.push_row(row.iter().copied(), -b + kc * prev, prev);
         }
-        report.operators_s += t_ops.elapsed().as_secs_f64();
+        report.operators_s += t_ops.stop();
 
         if Injection::fires(&self.inject, FaultKind::Ppe, step, domain.rank()) {
             if let Some(b) = self.sys.rhs.first_mut() {
@@ -648,7 +675,7 @@ impl<'p> Fluid<'p> {
                 self.p.pressure[i] = 0.0;
             }
         }
-        let t = Instant::now();
+        let t = Timed::start(&self.stages, |s| s.halo);
         domain.update_ghosts_f64(&mut self.p.pressure, n_owned)?;
         for i in n_owned..n_local {
             if self.p.kind[i] == Kind::Dummy || self.ppe_index[i] < 0 {
@@ -659,10 +686,10 @@ impl<'p> Fluid<'p> {
             self.extrapolate_wall_pressure(n_owned);
             domain.update_ghosts_f64(&mut self.p.pressure, n_owned)?;
         }
-        report.halo_s += t.elapsed().as_secs_f64();
+        report.halo_s += t.stop();
 
         // Corrector and the fluid moment on the walls.
-        let t_ops = Instant::now();
+        let t_ops = Timed::start(&self.stages, |s| s.operators);
         let gfac = d / self.nd.n0;
         let q = self.wall_moment(n_owned, pose_new);
         let (mut ke, mut pe, mut vmax, mut amax): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
@@ -717,7 +744,7 @@ impl<'p> Fluid<'p> {
                 self.p.vel[i] = unew;
             }
         }
-        report.operators_s += t_ops.elapsed().as_secs_f64();
+        report.operators_s += t_ops.stop();
 
         if prm.shifting > 0.0 {
             // Particle shifting: interior particles move a little down the number-density gradient
@@ -736,9 +763,11 @@ impl<'p> Fluid<'p> {
         }
 
         if prm.collision_distance > 0.0 {
-            let t = Instant::now();
+            // Collisions need the ghosts at r^(n+1) too, not at r*.
+            let t = Timed::start(&self.stages, |s| s.halo);
+            domain.update_ghosts_vec3(&mut self.p.pos, n_owned)?;
             domain.update_ghosts_vec3(&mut self.p.vel, n_owned)?;
-            report.halo_s += t.elapsed().as_secs_f64();
+            report.halo_s += t.stop();
             self.collide(n_owned, dt);
         }
 
@@ -786,6 +815,7 @@ impl<'p> Fluid<'p> {
         report.wall = domain.sum_u64(counts.1);
         report.surface = domain.sum_u64(counts.2);
         report.fluid_x_c = domain.sum_f64(xsum) / (report.fluid.max(1) as f64);
+        report.ghost_ratio = domain.max_f64((n_local - n_owned) as f64 / n_owned.max(1) as f64);
         let dl = domain.sum_f64(self.angular_momentum(pose_new) - l_start);
         // Moment of the weight: sum m (x - c_x) (-g) about z.
         let weight = -mass * prm.gravity * domain.sum_f64(xsum);
@@ -924,9 +954,13 @@ impl<'p> Fluid<'p> {
                 };
                 du -= n * ((1.0 + RESTITUTION) * share * approach);
             }
-            if du != Vec3::zeros() {
-                self.p.vel[i] += du;
-                self.p.pos[i] += du * dt;
+            self.p.vel[i] += du;
+        }
+        // Positions move after the pass, so the outcome does not depend on the particle order or on
+        // which rank holds a neighbour (np = 1 and np = 2 agree to round-off).
+        for (i, u0) in before.iter().enumerate().take(n_owned) {
+            if self.p.kind[i] == Kind::Fluid {
+                self.p.pos[i] += (self.p.vel[i] - u0) * dt;
             }
         }
     }

@@ -273,7 +273,9 @@ pub fn build_lattice(case: &Case, pose0: &Pose) -> (Particles, BoundaryLayers) {
             level = hi;
         }
         let mut id = 0u64;
-        let [z0, z1] = case.fluid_region_z();
+        // Without fluid.region_z the fluid fills the lattice's breadth (round(breadth / l0) cells, like x):
+        // 62 mm at 4 mm is 15.5 l0, and cutting at the breadth itself left an empty column at the back wall.
+        let [z0, z1] = case.fluid.region_z.unwrap_or([0.0, nz as f64 * l0]);
         for k in 0..nz {
             if dim == 3 && !(zc(k) > z0 && zc(k) < z1) {
                 continue;

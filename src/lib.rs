@@ -27,3 +27,4 @@ pub mod selftest;
 pub mod sim;
 pub mod stages;
 pub mod step;
+pub mod surge;

@@ -261,6 +261,10 @@ fn dispatch(
                     100.0 * s.pattern_reused as f64 / s.steps.max(1) as f64
                 );
             }
+            if root && c.output.surge_front && s.n_fluid > 0 {
+                let [x0, x1] = c.fluid_region_x();
+                mps_petsc::surge::report(&s.out_dir, x1 - x0, c.fluid.gravity)?;
+            }
             Ok(Outcome::Done)
         }
         Command::Check { case, set } => {

@@ -62,6 +62,10 @@ pub enum Command {
         /// Analyse the last this many periods for amplitudes and phases.
         #[arg(long, default_value_t = 5)]
         periods: usize,
+        /// The run's case: with --experiment, its roll equation turns the measured roll into the fluid
+        /// moment the experiment implies, compared window by window with the run's q_fluid.
+        #[arg(long, value_name = "CASE")]
+        case: Option<PathBuf>,
     },
     /// Solve PPE systems dumped by a run (-mps_dump_ppe DIR) with the solver the PETSc options give;
     /// prints iterations, setup and solve times (run_scripts/compare_preconditioners).

@@ -87,6 +87,28 @@ fn signal(case: &Case, s: &SignalSpec, angle_scale: f64) -> Result<Excitation, E
     })
 }
 
+/// The roll equation's parameters of a case's `[roll]` table.
+pub fn roll_params(case: &Case, r: &crate::case::RollSpec) -> RollParams {
+    RollParams {
+        inertia_kg_m2: r.inertia,
+        static_moment_kg_m: r.static_moment,
+        slider_mass_kg: r.slider_mass,
+        friction_moment_n_m: r.friction_moment,
+        linear_damping_n_m_s: r.linear_damping,
+        gravity_m_s2: case.fluid.gravity,
+        sign_smoothing_rad_s: r.sign_smoothing,
+    }
+}
+
+/// The roll parameters and slider motion of a coupled case, for analysing a record against it.
+pub fn roll_model(case: &Case) -> Result<(RollParams, Excitation), ExcitationError> {
+    let r = case.roll.as_ref().ok_or_else(|| ExcitationError::Invalid {
+        path: case.file.clone().into(),
+        reason: "[roll] missing: the case has no roll equation".into(),
+    })?;
+    Ok((roll_params(case, r), signal(case, &r.slider, 1.0)?))
+}
+
 impl Motion {
     pub fn from_case(case: &Case) -> Result<Motion, ExcitationError> {
         let m = &case.motion;
@@ -112,15 +134,7 @@ impl Motion {
                     path: case.file.clone().into(),
                     reason: "[roll] missing".into(),
                 })?;
-                let params = RollParams {
-                    inertia_kg_m2: r.inertia,
-                    static_moment_kg_m: r.static_moment,
-                    slider_mass_kg: r.slider_mass,
-                    friction_moment_n_m: r.friction_moment,
-                    linear_damping_n_m_s: r.linear_damping,
-                    gravity_m_s2: case.fluid.gravity,
-                    sign_smoothing_rad_s: r.sign_smoothing,
-                };
+                let params = roll_params(case, r);
                 let state = RollState {
                     phi: m.initial_phi_deg.to_radians(),
                     phi_dot: m.initial_phi_dot,

@@ -1,6 +1,8 @@
 //! `mps-petsc analyze`: peaks, steady amplitude, phase lags and errors against a measured record,
 //! and the roll plot (the paper's Fig. 2).
 
+use crate::roll::implied_fluid_moment;
+
 use crate::analysis::{
     dominant_omega, fit_fundamental, peak_error, phase_lag_deg, plot_roll, positive_peaks,
     rms_error, steady_amplitude, wrap_deg_0_360, Curve, Series,
@@ -28,6 +30,7 @@ pub fn analyze(cmd: &Command) -> anyhow::Result<()> {
         experiment_column,
         compare,
         periods,
+        case,
     } = cmd
     else {
         bail!("not an analyze command");
@@ -91,6 +94,16 @@ pub fn analyze(cmd: &Command) -> anyhow::Result<()> {
             "peak roll in window: run {rp:.3} deg, experiment {ep:.3} deg, error {:+.1}%",
             100.0 * rel
         );
+        if let Some(case_path) = case {
+            implied_moment_table(
+                case_path,
+                &e,
+                experiment_column,
+                (&t, &phi_deg, &q_fluid),
+                omega,
+                t_end,
+            )?;
+        }
         curves.push(Curve::line(
             format!("experiment ({experiment_column})"),
             te,
@@ -172,5 +185,97 @@ fn plot_moments(
         ),
     )?;
     println!("plot: {}.png, {}.svg", stem.display(), stem.display());
+    Ok(())
+}
+
+/// Fundamental amplitude and lag (deg, 0..360) of `q` behind `phi` over a window.
+fn moment_vs_roll(
+    t: &[f64],
+    phi: &[f64],
+    q: &[f64],
+    omega: f64,
+    a: f64,
+    b: f64,
+) -> (f64, f64, f64) {
+    let hp = fit_fundamental(t, phi, omega, a, b);
+    let hq = fit_fundamental(t, q, omega, a, b);
+    (
+        hp.amplitude,
+        hq.amplitude,
+        wrap_deg_0_360((hp.phase_rad - hq.phase_rad).to_degrees()),
+    )
+}
+
+/// Prints, every two periods, the fundamental of the run's fluid moment against the one the measured
+/// roll implies through the case's roll equation ([`implied_fluid_moment`]): amplitude, lag behind
+/// the roll and the part in phase with -phi' (the damping). The structure model's own misfit is the
+/// moment it implies for the empty tank's record, printed alongside when the file has it.
+fn implied_moment_table(
+    case_path: &std::path::Path,
+    e: &Series,
+    experiment_column: &str,
+    run: (&[f64], &[f64], &[f64]),
+    omega: f64,
+    t_end: f64,
+) -> anyhow::Result<()> {
+    let c = crate::case::Case::load(case_path, &[])?;
+    let (params, slider) =
+        crate::motion::roll_model(&c).with_context(|| format!("--case {}", case_path.display()))?;
+    let te = e.column("t_s")?;
+    let (xi, xi_dot): (Vec<f64>, Vec<f64>) = te
+        .iter()
+        .map(|&x| {
+            let s = slider.eval(x);
+            (s.xi, s.xi_dot)
+        })
+        .unzip();
+    let implied = |column: &str| -> anyhow::Result<Option<(Vec<f64>, Vec<f64>, Vec<f64>)>> {
+        let Ok(deg) = e.column(column) else {
+            return Ok(None);
+        };
+        let rad: Vec<f64> = deg.iter().map(|d| d.to_radians()).collect();
+        // +-25 samples: 25 ms at the record's 1 ms, a 1e-3 bias on phi'' (see the function).
+        let q = implied_fluid_moment(&params, te, &rad, &xi, &xi_dot, 25).with_context(|| {
+            format!("{}: the record is not uniformly sampled", e.path.display())
+        })?;
+        let (tq, qq): (Vec<f64>, Vec<f64>) = q.into_iter().unzip();
+        let phi: Vec<f64> = tq
+            .iter()
+            .map(|&x| {
+                let k = te.partition_point(|&v| v < x).min(deg.len() - 1);
+                deg[k]
+            })
+            .collect();
+        Ok(Some((tq, phi, qq)))
+    };
+    let water = implied(experiment_column)?.context("experiment column missing")?;
+    let empty = if experiment_column == "roll_empty_deg" {
+        None
+    } else {
+        implied("roll_empty_deg")?
+    };
+    let period = std::f64::consts::TAU / omega;
+    println!(
+        "fluid moment, fundamental every 2 periods: run q_fluid against the moment the measured roll implies through {}'s roll equation",
+        case_path.display()
+    );
+    println!("  window (s)   | roll amp run / exp (deg) | Q amp run / exp (N m) | lag behind roll run / exp (deg) | damping part run / exp (N m) | empty-record misfit (N m)");
+    let t_stop = t_end.min(*water.0.last().unwrap_or(&0.0));
+    let mut a = 0.0;
+    while a + 2.0 * period <= t_stop + 1e-9 {
+        let b = a + 2.0 * period;
+        let (pr, qr, lr) = moment_vs_roll(run.0, run.1, run.2, omega, a, b);
+        let (pe, qe, le) = moment_vs_roll(&water.0, &water.1, &water.2, omega, a, b);
+        let misfit = empty
+            .as_ref()
+            .map(|(t, _, q)| format!("{:.2}", fit_fundamental(t, q, omega, a, b).amplitude))
+            .unwrap_or_else(|| "-".into());
+        println!(
+            "  {a:5.1}-{b:5.1} | {pr:6.2} / {pe:6.2}          | {qr:5.2} / {qe:5.2}         | {lr:6.1} / {le:6.1}                 | {:5.2} / {:5.2}                | {misfit}",
+            qr * lr.to_radians().sin(),
+            qe * le.to_radians().sin()
+        );
+        a = b;
+    }
     Ok(())
 }

@@ -102,6 +102,60 @@ pub fn moments(
     }
 }
 
+/// The fluid moment a measured roll record implies: the roll equation solved for Q_fluid,
+/// `Q_fluid = (I0 + m xi^2) phi'' - q_structure - q_excitation - q_damp`, with phi, phi' and phi'' from a
+/// quadratic least-squares (Savitzky-Golay) fit over +-`half_width` samples of a uniformly sampled record.
+/// Returns (t, Q_fluid) at the samples that have a full window; None when the sampling is not uniform.
+/// Applied to the empty tank's record it measures how well the structure model itself fits (Q ~ 0).
+pub fn implied_fluid_moment(
+    params: &RollParams,
+    t: &[f64],
+    phi: &[f64],
+    xi: &[f64],
+    xi_dot: &[f64],
+    half_width: usize,
+) -> Option<Vec<(f64, f64)>> {
+    let n = t.len().min(phi.len()).min(xi.len()).min(xi_dot.len());
+    let m = half_width.max(1);
+    if n < 2 * m + 2 {
+        return None;
+    }
+    let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
+    if !(dt > 0.0) || t.windows(2).any(|w| ((w[1] - w[0]) - dt).abs() > 1e-3 * dt) {
+        return None;
+    }
+    // Sums over k = -m..m of k^2 and k^4 for the symmetric quadratic fit.
+    let ks = (-(m as i64)..=m as i64).map(|k| k as f64);
+    let (s2, s4) = ks.fold((0.0, 0.0), |(a, b), k| (a + k * k, b + k * k * k * k));
+    let nw = (2 * m + 1) as f64;
+    let det = nw * s4 - s2 * s2;
+    let mut out = Vec::with_capacity(n - 2 * m);
+    for i in m..n - m {
+        let (mut sy, mut sky, mut skky) = (0.0, 0.0, 0.0);
+        for (k, y) in (-(m as i64)..=m as i64).zip(&phi[i - m..=i + m]) {
+            let k = k as f64;
+            sy += y;
+            sky += k * y;
+            skky += k * k * y;
+        }
+        let value = (s4 * sy - s2 * skky) / det;
+        let rate = sky / s2 / dt;
+        let accel = 2.0 * (nw * skky - s2 * sy) / det / (dt * dt);
+        let slider = SliderState {
+            xi: xi[i],
+            xi_dot: xi_dot[i],
+        };
+        let state = RollState {
+            phi: value,
+            phi_dot: rate,
+        };
+        let without_fluid = moments(params, &state, slider, 0.0);
+        let inertia = params.inertia_kg_m2 + params.slider_mass_kg * xi[i] * xi[i];
+        out.push((t[i], inertia * (accel - without_fluid.phi_ddot)));
+    }
+    Some(out)
+}
+
 /// One classical fourth-order Runge-Kutta step of `y' = f(t, y)` from `t` to `t + h`.
 pub fn rk4_step<const N: usize>(
     f: impl Fn(f64, &[f64; N]) -> [f64; N],
@@ -188,6 +242,70 @@ impl RollIntegrator {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn implied_fluid_moment_recovers_the_moment_that_drove_the_roll() {
+        // Integrate the roll under the paper's sine slider and a known fluid moment, sample at 1 ms like
+        // the measured record, and ask the inversion for the moment back.
+        let p = RollParams::tc9();
+        let exc = Excitation::Sine {
+            amplitude_m: 0.1,
+            omega_rad_s: 3.26,
+            phase_rad: std::f64::consts::PI,
+        };
+        let q_true = |t: f64| 2.0 * (3.1 * t + 0.7).sin();
+        let dt = 1e-3;
+        let mut roll = RollIntegrator::new(p, RollState::default(), 0.0);
+        let (mut t, mut phi, mut xi, mut xid) = (vec![0.0], vec![0.0], vec![0.0], vec![0.0]);
+        let s0 = exc.eval(0.0);
+        xi[0] = s0.xi;
+        xid[0] = s0.xi_dot;
+        for k in 1..=8000 {
+            // The fluid moment is held over each step, as in a run: evaluate it mid-step.
+            roll.advance(dt, 4, q_true((k as f64 - 0.5) * dt), &exc);
+            let s = exc.eval(roll.time());
+            t.push(roll.time());
+            phi.push(roll.state().phi);
+            xi.push(s.xi);
+            xid.push(s.xi_dot);
+        }
+        let q = implied_fluid_moment(&p, &t, &phi, &xi, &xid, 25).unwrap();
+        assert_eq!(q.len(), t.len() - 50);
+        // The fundamental (what analyze compares) comes back within 1% and 1 deg; the samples within
+        // 0.05 rad/s of a roll reversal carry the dry friction's steep smoothed switch and are left out
+        // of the sample-wise check. The others are within 4% of the amplitude: the fit's relative bias on
+        // phi'' is about (w h)^2 / 7 = 1e-3 for h = 25 ms, on an inertia term of some 30 N m.
+        let (tq, qq): (Vec<f64>, Vec<f64>) = q.iter().copied().unzip();
+        let fit = crate::analysis::fit_fundamental(&tq, &qq, 3.1, 2.0, 8.0);
+        let want = crate::analysis::fit_fundamental(
+            &tq,
+            &tq.iter().map(|&x| q_true(x)).collect::<Vec<_>>(),
+            3.1,
+            2.0,
+            8.0,
+        );
+        assert!(
+            (fit.amplitude / want.amplitude - 1.0).abs() < 0.01,
+            "{fit:?} vs {want:?}"
+        );
+        let dphase = (fit.phase_rad - want.phase_rad).to_degrees();
+        assert!(dphase.abs() < 1.0, "phase off by {dphase} deg");
+        let rates: Vec<f64> = phi.windows(3).map(|w| (w[2] - w[0]) / (2.0 * dt)).collect();
+        let worst = q
+            .iter()
+            .zip(&rates[24..])
+            .filter(|(_, r)| r.abs() > 0.05)
+            .map(|((tt, qq), _)| (qq - q_true(*tt)).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 0.08,
+            "worst error {worst} N m against an amplitude of 2 N m"
+        );
+        // A record sampled unevenly is refused.
+        let mut bad = t.clone();
+        bad[100] += 3e-4;
+        assert!(implied_fluid_moment(&p, &bad, &phi, &xi, &xid, 25).is_none());
+    }
 
     #[test]
     fn static_equilibrium_with_offset_slider() {

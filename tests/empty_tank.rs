@@ -49,3 +49,78 @@ fn empty_tank_matches_measured_roll() {
     assert!(rms <= 0.5, "RMS {rms} deg above 0.5");
     assert!(rel.abs() <= 0.05, "peak error {rel}");
 }
+
+/// The structure model inverted: the fluid moment the measured *empty* roll implies through the roll
+/// equation (`roll::implied_fluid_moment`) is the model's own misfit, and must stay far below the 3-4 N m
+/// the water record implies. Measured 0.07-0.24 N m per two-period window; bound 0.3 N m. Also checks
+/// that `analyze --case` prints the window table.
+#[test]
+fn structure_model_misfit_on_the_empty_record_is_small() {
+    use mps_petsc::analysis::fit_fundamental;
+    let case =
+        mps_petsc::case::Case::load(&common::repo().join("cases/empty_tank.toml"), &[]).unwrap();
+    let (params, slider) = mps_petsc::motion::roll_model(&case).unwrap();
+    let e = Series::read_csv(&common::repo().join("cases/data/tc9_a100_water_empty.csv")).unwrap();
+    let t = e.column("t_s").unwrap();
+    let (xi, xi_dot): (Vec<f64>, Vec<f64>) = t
+        .iter()
+        .map(|&x| {
+            let s = slider.eval(x);
+            (s.xi, s.xi_dot)
+        })
+        .unzip();
+    let implied = |col: &str| {
+        let phi: Vec<f64> = e
+            .column(col)
+            .unwrap()
+            .iter()
+            .map(|d| d.to_radians())
+            .collect();
+        let q = mps_petsc::roll::implied_fluid_moment(&params, t, &phi, &xi, &xi_dot, 25).unwrap();
+        q.into_iter().unzip::<f64, f64, Vec<f64>, Vec<f64>>()
+    };
+    let (te, qe) = implied("roll_empty_deg");
+    let (tw, qw) = implied("roll_water_deg");
+    let period = std::f64::consts::TAU / 3.209;
+    let mut a = 2.0 * period;
+    while a + 2.0 * period < 31.0 {
+        let empty = fit_fundamental(&te, &qe, 3.209, a, a + 2.0 * period).amplitude;
+        let water = fit_fundamental(&tw, &qw, 3.209, a, a + 2.0 * period).amplitude;
+        println!("{a:5.1} s: implied moment empty {empty:.3} N m, water {water:.3} N m");
+        assert!(empty < 0.3, "misfit {empty} N m at {a} s");
+        assert!(water > 2.5, "water moment {water} N m at {a} s");
+        a += 2.0 * period;
+    }
+
+    let out_dir = common::scratch("empty_tank_case_table");
+    let o = common::run(
+        0,
+        &[
+            "run",
+            "cases/empty_tank.toml",
+            "-q",
+            "--out",
+            out_dir.to_str().unwrap(),
+        ],
+        120,
+    );
+    assert!(o.status.success(), "{}", common::text(&o));
+    let o = common::run(
+        0,
+        &[
+            "analyze",
+            out_dir.to_str().unwrap(),
+            "--experiment",
+            "cases/data/tc9_a100_water_empty.csv",
+            "--experiment-column",
+            "roll_water_deg",
+            "--case",
+            "cases/empty_tank.toml",
+        ],
+        120,
+    );
+    let text = common::text(&o);
+    assert!(o.status.success(), "{text}");
+    assert!(text.contains("lag behind roll run / exp"), "{text}");
+    assert!(text.contains("27.4- 31.3"), "{text}");
+}

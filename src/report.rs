@@ -188,6 +188,9 @@ fn plot_moments(
     Ok(())
 }
 
+/// Times, measured roll (deg) and implied fluid moment (N m) of one record column.
+type ImpliedRecord = (Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// Fundamental amplitude and lag (deg, 0..360) of `q` behind `phi` over a window.
 fn moment_vs_roll(
     t: &[f64],
@@ -229,7 +232,7 @@ fn implied_moment_table(
             (s.xi, s.xi_dot)
         })
         .unzip();
-    let implied = |column: &str| -> anyhow::Result<Option<(Vec<f64>, Vec<f64>, Vec<f64>)>> {
+    let implied = |column: &str| -> anyhow::Result<Option<ImpliedRecord>> {
         let Ok(deg) = e.column(column) else {
             return Ok(None);
         };

@@ -121,7 +121,7 @@ pub fn implied_fluid_moment(
         return None;
     }
     let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
-    if !(dt > 0.0) || t.windows(2).any(|w| ((w[1] - w[0]) - dt).abs() > 1e-3 * dt) {
+    if dt.is_nan() || dt <= 0.0 || t.windows(2).any(|w| ((w[1] - w[0]) - dt).abs() > 1e-3 * dt) {
         return None;
     }
     // Sums over k = -m..m of k^2 and k^4 for the symmetric quadratic fit.

@@ -65,42 +65,21 @@ impl Series {
     /// Reads a comma-separated file with a header row; `#` lines and blank lines are skipped. Every
     /// field must be a number (NaN/inf are accepted as written: a run may legitimately blow up).
     pub fn read_csv(path: &Path) -> Result<Series, AnalysisError> {
-        let text = std::fs::read_to_string(path).map_err(|source| AnalysisError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim()))
-            .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-        let (_, header) = lines.next().ok_or_else(|| AnalysisError::NoHeader {
-            path: path.to_path_buf(),
-        })?;
-        let columns: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
-        let mut data = vec![Vec::new(); columns.len()];
-        for (line, l) in lines {
-            let fields: Vec<&str> = l.split(',').map(str::trim).collect();
-            if fields.len() != columns.len() {
-                return Err(AnalysisError::ShortRow {
-                    path: path.to_path_buf(),
-                    line,
-                    expected: columns.len(),
-                    found: fields.len(),
-                });
-            }
+        let table = crate::plot::Table::read(path)?;
+        let mut data = vec![Vec::with_capacity(table.rows.len()); table.columns.len()];
+        for (fields, &line) in table.rows.iter().zip(&table.lines) {
             for (j, s) in fields.iter().enumerate() {
                 let x: f64 = s.parse().map_err(|_| AnalysisError::Parse {
                     path: path.to_path_buf(),
                     line,
-                    column: columns[j].clone(),
-                    text: s.to_string(),
+                    column: table.columns[j].clone(),
+                    text: s.clone(),
                 })?;
                 data[j].push(x);
             }
         }
         Ok(Series {
-            columns,
+            columns: table.columns,
             data,
             path: path.to_path_buf(),
         })

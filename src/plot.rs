@@ -16,7 +16,7 @@ pub struct Table {
     /// `rows[i][j]`: row i, column j, trimmed.
     pub rows: Vec<Vec<String>>,
     /// 1-based line number of each row, for messages.
-    lines: Vec<usize>,
+    pub(crate) lines: Vec<usize>,
 }
 
 impl Table {

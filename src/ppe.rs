@@ -121,8 +121,9 @@ pub struct PpeSolver<'p> {
     dump: Option<DumpPlan>,
     solves: u64,
     last: Option<LastMatrix<'p>>,
-    /// PETSc 3.18's MatConvert to hypre crashes on a refilled matrix (MAT_REUSE_MATRIX), so with
-    /// PCHYPRE every step gets a new matrix.
+    /// Refill the previous matrix when the pattern is unchanged (`-mps_refill`; off by default: the
+    /// refill has to use PETSc's ordinary insertion, which costs more than a new matrix filled with
+    /// sorted-full rows, see `Matrix::prepare_refill`).
     refill_ok: bool,
     /// Solves that refilled the previous matrix (unchanged sparsity on every rank).
     pub pattern_reused: u64,
@@ -161,7 +162,7 @@ impl<'p> PpeSolver<'p> {
             ..KspSettings::default()
         };
         let ksp = Ksp::new(petsc, comm, &settings)?;
-        let refill_ok = ksp.types()?.1 != "hypre";
+        let refill_ok = petsc.option_value("-mps_refill")?.is_some();
         let dump = petsc.option_value("-mps_dump_ppe")?.map(|dir| DumpPlan {
             dir: dir.into(),
             every: 1,
@@ -238,7 +239,11 @@ impl<'p> PpeSolver<'p> {
             any_changed == 0
         };
         let mut a = match self.last.take() {
-            Some(l) if all_same => l.matrix,
+            Some(l) if all_same => {
+                let mut m = l.matrix;
+                m.prepare_refill()?;
+                m
+            }
             _ => {
                 let mut diag = vec![0 as PetscInt; n];
                 let mut off = vec![0 as PetscInt; n];

@@ -344,17 +344,16 @@ pub fn run(
         if let Some(f) = fluid.as_ref() {
             checkpoint::copy_owned(&f.p, &mut saved);
         }
-        pre = RunState {
-            t,
-            step,
+        // The index of snapshots is not needed here: a failed step keeps the one already written.
+        pre = run_state(
+            (t, step),
             q_fluid,
-            roll: checkpoint::roll_state(&motion),
-            next_snapshot,
-            next_checkpoint,
-            xdmf: Vec::new(),
-            dt_controller: dt_controller.to_array(),
-            balance: [balancer.count as f64, last_imbalance],
-        };
+            &motion,
+            (next_snapshot, next_checkpoint),
+            &[],
+            dt_controller.to_array(),
+            [balancer.count as f64, last_imbalance],
+        );
         pre_rows = series.as_ref().map_or(0, |s| s.len());
         let step_t0 = Instant::now();
         // Time step from the policy, the same on every rank.
@@ -535,19 +534,15 @@ pub fn run(
                 case,
                 &fluid,
                 &series,
-                RunState {
-                    dt_controller: dt_controller.to_array(),
-                    balance: [balancer.count as f64, last_imbalance],
-                    ..state_now(
-                        t,
-                        step,
-                        q_fluid,
-                        &motion,
-                        next_snapshot,
-                        next_checkpoint,
-                        &xdmf,
-                    )
-                },
+                run_state(
+                    (t, step),
+                    q_fluid,
+                    &motion,
+                    (next_snapshot, next_checkpoint),
+                    &xdmf,
+                    dt_controller.to_array(),
+                    [balancer.count as f64, last_imbalance],
+                ),
             ) {
                 break Err(e);
             }
@@ -631,19 +626,15 @@ pub fn run(
             case,
             &fluid,
             &series,
-            RunState {
-                dt_controller: dt_controller.to_array(),
-                balance: [balancer.count as f64, last_imbalance],
-                ..state_now(
-                    t,
-                    step,
-                    q_fluid,
-                    &motion,
-                    next_snapshot,
-                    next_checkpoint,
-                    &xdmf,
-                )
-            },
+            run_state(
+                (t, step),
+                q_fluid,
+                &motion,
+                (next_snapshot, next_checkpoint),
+                &xdmf,
+                dt_controller.to_array(),
+                [balancer.count as f64, last_imbalance],
+            ),
         )?;
         last_checkpoint = Some((step, t));
     }
@@ -700,14 +691,15 @@ fn status(state: &str, step: u64, time: f64, message: &str, checkpoint: Option<&
     }
 }
 
-fn state_now(
-    t: f64,
-    step: u64,
+/// Everything besides the particles that a restart needs, as of now.
+fn run_state(
+    (t, step): (f64, u64),
     q_fluid: f64,
     motion: &Motion,
-    next_snapshot: f64,
-    next_checkpoint: f64,
+    (next_snapshot, next_checkpoint): (f64, f64),
     xdmf: &[XdmfEntry],
+    dt_controller: [f64; 3],
+    balance: [f64; 2],
 ) -> RunState {
     RunState {
         t,
@@ -717,8 +709,8 @@ fn state_now(
         next_snapshot,
         next_checkpoint,
         xdmf: xdmf.to_vec(),
-        dt_controller: [0.0; 3],
-        balance: [0.0, 1.0],
+        dt_controller,
+        balance,
     }
 }
 

@@ -141,6 +141,21 @@ impl<'p> Matrix<'p> {
         }
     }
 
+    /// Readies an assembled matrix to take new values in its existing pattern. PETSc 3.18's
+    /// sorted-full insertion (`MatSetValues_SeqAIJ_SortedFull`) adds each row's length to the
+    /// nonzero count again on every refill, so a refilled matrix reported twice its nonzeros and
+    /// MatView / MatConvert(hypre) read past its arrays; the ordinary insertion finds the existing
+    /// entries instead.
+    pub fn prepare_refill(&mut self) -> PetscResult<()> {
+        unsafe {
+            check(sys::MatSetOption(
+                self.raw,
+                sys::MatOption::MAT_SORTED_FULL,
+                sys::PetscBool::PETSC_FALSE,
+            ))
+        }
+    }
+
     /// Final assembly (collective).
     pub fn assemble(&mut self) -> PetscResult<()> {
         unsafe {
@@ -184,19 +199,9 @@ impl<'p> Matrix<'p> {
         path: &std::path::Path,
         vectors: &[&Vector<'p>],
     ) -> PetscResult<()> {
-        let cpath = std::ffi::CString::new(path.to_string_lossy().as_bytes()).map_err(|_| {
-            PetscError::Usage {
-                message: format!("path {} contains a NUL byte", path.display()),
-            }
-        })?;
-        let mut viewer: sys::PetscViewer = std::ptr::null_mut();
+        let mut viewer =
+            open_binary_viewer(comm.as_raw(), path, sys::PetscFileMode::FILE_MODE_WRITE)?;
         unsafe {
-            check(sys::PetscViewerBinaryOpen(
-                comm.as_raw(),
-                cpath.as_ptr(),
-                sys::PetscFileMode::FILE_MODE_WRITE,
-                &mut viewer,
-            ))?;
             let mut r = check(sys::MatView(self.raw, viewer));
             for v in vectors {
                 r = r.and_then(|_| check(sys::VecView(v.raw, viewer)));
@@ -205,6 +210,30 @@ impl<'p> Matrix<'p> {
             r
         }
     }
+}
+
+/// PetscViewerBinaryOpen on `path`; the caller destroys the viewer.
+fn open_binary_viewer(
+    comm: sys::MPI_Comm,
+    path: &std::path::Path,
+    mode: sys::PetscFileMode,
+) -> PetscResult<sys::PetscViewer> {
+    let cpath = std::ffi::CString::new(path.to_string_lossy().as_bytes()).map_err(|_| {
+        PetscError::Usage {
+            message: format!("path {} contains a NUL byte", path.display()),
+        }
+    })?;
+    let mut viewer: sys::PetscViewer = std::ptr::null_mut();
+    // SAFETY: cpath outlives the call; PETSc writes the new viewer handle into `viewer`.
+    unsafe {
+        check(sys::PetscViewerBinaryOpen(
+            comm,
+            cpath.as_ptr(),
+            mode,
+            &mut viewer,
+        ))?;
+    }
+    Ok(viewer)
 }
 
 /// A PETSc binary file opened for reading, objects in the order they were written.
@@ -220,20 +249,7 @@ impl<'p> BinaryReader<'p> {
         comm: &C,
         path: &std::path::Path,
     ) -> PetscResult<Self> {
-        let cpath = std::ffi::CString::new(path.to_string_lossy().as_bytes()).map_err(|_| {
-            PetscError::Usage {
-                message: format!("path {} contains a NUL byte", path.display()),
-            }
-        })?;
-        let mut viewer: sys::PetscViewer = std::ptr::null_mut();
-        unsafe {
-            check(sys::PetscViewerBinaryOpen(
-                comm.as_raw(),
-                cpath.as_ptr(),
-                sys::PetscFileMode::FILE_MODE_READ,
-                &mut viewer,
-            ))?;
-        }
+        let viewer = open_binary_viewer(comm.as_raw(), path, sys::PetscFileMode::FILE_MODE_READ)?;
         Ok(BinaryReader {
             viewer,
             comm: comm.as_raw(),

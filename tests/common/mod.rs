@@ -24,41 +24,11 @@ pub fn scratch(name: &str) -> PathBuf {
 /// Runs mps-petsc with `args` on `np` ranks (np = 0: no mpirun), killing it after `timeout_s`, so a hang
 /// fails the test instead of stalling CI.
 pub fn run(np: usize, args: &[&str], timeout_s: u64) -> Output {
-    let mut cmd = if np == 0 {
-        Command::new(bin())
-    } else {
-        let mut c = Command::new("mpirun");
-        c.args(["-np", &np.to_string(), "--oversubscribe"])
-            .arg(bin());
-        c
-    };
-    cmd.args(args)
-        .current_dir(repo())
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    for (k, _) in std::env::vars() {
-        if k.starts_with("OMPI_COMM") || k.starts_with("PMIX_") {
-            cmd.env_remove(k);
-        }
-    }
-    let mut child = cmd.spawn().expect("spawn mps-petsc");
-    let t0 = Instant::now();
-    loop {
-        if child.try_wait().expect("wait").is_some() {
-            return child.wait_with_output().expect("collect output");
-        }
-        if t0.elapsed() > Duration::from_secs(timeout_s) {
-            let _ = child.kill();
-            let out = child.wait_with_output().expect("collect output");
-            panic!(
-                "mps-petsc {args:?} on {np} ranks did not finish in {timeout_s} s (hang?)\nstderr:\n{}",
-                String::from_utf8_lossy(&out.stderr)
-            );
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    run_command(
+        command(np, args),
+        &format!("mps-petsc {args:?} on {np} ranks"),
+        timeout_s,
+    )
 }
 
 pub fn text(o: &Output) -> String {

@@ -96,6 +96,7 @@ pub fn analyze(cmd: &Command) -> anyhow::Result<()> {
         );
         if let Some(case_path) = case {
             implied_moment_table(
+                outdir,
                 case_path,
                 &e,
                 experiment_column,
@@ -214,6 +215,7 @@ fn moment_vs_roll(
 /// the roll and the part in phase with -phi' (the damping). The structure model's own misfit is the
 /// moment it implies for the empty tank's record, printed alongside when the file has it.
 fn implied_moment_table(
+    outdir: &std::path::Path,
     case_path: &std::path::Path,
     e: &Series,
     experiment_column: &str,
@@ -265,10 +267,19 @@ fn implied_moment_table(
     println!("  window (s)   | roll amp run / exp (deg) | Q amp run / exp (N m) | lag behind roll run / exp (deg) | damping part run / exp (N m) | empty-record misfit (N m)");
     let t_stop = t_end.min(*water.0.last().unwrap_or(&0.0));
     let mut a = 0.0;
+    // Window centre, then the damping (Q sin lag) and stiffening (-Q cos lag) parts, run and experiment.
+    let mut parts: Vec<[f64; 5]> = Vec::new();
     while a + 2.0 * period <= t_stop + 1e-9 {
         let b = a + 2.0 * period;
         let (pr, qr, lr) = moment_vs_roll(run.0, run.1, run.2, omega, a, b);
         let (pe, qe, le) = moment_vs_roll(&water.0, &water.1, &water.2, omega, a, b);
+        parts.push([
+            0.5 * (a + b),
+            qr * lr.to_radians().sin(),
+            qe * le.to_radians().sin(),
+            -qr * lr.to_radians().cos(),
+            -qe * le.to_radians().cos(),
+        ]);
         let misfit = empty
             .as_ref()
             .map(|(t, _, q)| format!("{:.2}", fit_fundamental(t, q, omega, a, b).amplitude))
@@ -279,6 +290,24 @@ fn implied_moment_table(
             qe * le.to_radians().sin()
         );
         a = b;
+    }
+    if parts.len() >= 2 {
+        let col = |k: usize| parts.iter().map(|p| p[k]).collect::<Vec<f64>>();
+        let curves = vec![
+            Curve::line("damping part Q sin(lag), run", col(0), col(1)),
+            Curve::line("damping part, experiment (implied)", col(0), col(2)),
+            Curve::line("stiffening part -Q cos(lag), run", col(0), col(3)),
+            Curve::line("stiffening part, experiment (implied)", col(0), col(4)),
+        ];
+        let stem = outdir.join("fluid_moment_parts");
+        crate::analysis::plot_xy(
+            &stem,
+            "time (s), centre of a two-period window",
+            "fundamental of the fluid moment (N m)",
+            &curves,
+            "Fluid moment against the roll: run and the measured record's implied moment",
+        )?;
+        println!("plot: {}.png, {}.svg", stem.display(), stem.display());
     }
     Ok(())
 }

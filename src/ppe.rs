@@ -228,7 +228,8 @@ impl<'p> PpeSolver<'p> {
             && self.last.as_ref().is_some_and(|l| {
                 l.first_row == sys.first_row && l.row_start == sys.row_start && l.cols == sys.cols
             });
-        let all_same = {
+        // refill_ok comes from a PETSc option, the same on every rank, so skipping the collective is safe.
+        let all_same = self.refill_ok && {
             use mpi::traits::CommunicatorCollectives;
             let mut any_changed = 0u8;
             comm.all_reduce_into(
@@ -297,12 +298,16 @@ impl<'p> PpeSolver<'p> {
         drop(stage);
         let t3 = Instant::now();
         x.with_slice(|s| solution[..n].copy_from_slice(s))?;
-        self.last = Some(LastMatrix {
-            matrix: a,
-            first_row: sys.first_row,
-            row_start: sys.row_start.clone(),
-            cols: sys.cols.clone(),
-        });
+        // The pattern is copied only when a later solve may refill this matrix; the KSP keeps its own
+        // reference to the operator either way.
+        if self.refill_ok {
+            self.last = Some(LastMatrix {
+                matrix: a,
+                first_row: sys.first_row,
+                row_start: sys.row_start.clone(),
+                cols: sys.cols.clone(),
+            });
+        }
         let out = PpeStats {
             iterations: stats.iterations,
             residual: stats.residual,

@@ -189,6 +189,9 @@ fn plot_moments(
     Ok(())
 }
 
+/// +-25 samples: 25 ms at the record's 1 ms sampling, a 1e-3 bias on phi'' (see `implied_fluid_moment`).
+const HALF_WIDTH: usize = 25;
+
 /// Times, measured roll (deg) and implied fluid moment (N m) of one record column.
 type ImpliedRecord = (Vec<f64>, Vec<f64>, Vec<f64>);
 
@@ -239,18 +242,12 @@ fn implied_moment_table(
             return Ok(None);
         };
         let rad: Vec<f64> = deg.iter().map(|d| d.to_radians()).collect();
-        // +-25 samples: 25 ms at the record's 1 ms, a 1e-3 bias on phi'' (see the function).
-        let q = implied_fluid_moment(&params, te, &rad, &xi, &xi_dot, 25).with_context(|| {
-            format!("{}: the record is not uniformly sampled", e.path.display())
-        })?;
+        let q = implied_fluid_moment(&params, te, &rad, &xi, &xi_dot, HALF_WIDTH).with_context(
+            || format!("{}: the record is not uniformly sampled", e.path.display()),
+        )?;
         let (tq, qq): (Vec<f64>, Vec<f64>) = q.into_iter().unzip();
-        let phi: Vec<f64> = tq
-            .iter()
-            .map(|&x| {
-                let k = te.partition_point(|&v| v < x).min(deg.len() - 1);
-                deg[k]
-            })
-            .collect();
+        // The moment starts HALF_WIDTH samples in, one value per sample.
+        let phi = deg[HALF_WIDTH..HALF_WIDTH + tq.len()].to_vec();
         Ok(Some((tq, phi, qq)))
     };
     let water = implied(experiment_column)?.context("experiment column missing")?;

@@ -5,9 +5,9 @@ mod common;
 
 use mps_petsc::analysis::{peak_error, rms_error, Series};
 
-#[test]
-fn empty_tank_matches_measured_roll() {
-    let out_dir = common::scratch("empty_tank");
+/// `mps-petsc run cases/empty_tank.toml` into a fresh scratch directory, which it returns.
+fn run_empty_tank(name: &str) -> std::path::PathBuf {
+    let out_dir = common::scratch(name);
     let out = common::run(
         0,
         &[
@@ -20,6 +20,12 @@ fn empty_tank_matches_measured_roll() {
         120,
     );
     assert!(out.status.success(), "{}", common::text(&out));
+    out_dir
+}
+
+#[test]
+fn empty_tank_matches_measured_roll() {
+    let out_dir = run_empty_tank("empty_tank");
     let s = Series::read_csv(&out_dir.join("series.csv")).unwrap();
     let t = s.column("t").unwrap();
     let phi: Vec<f64> = s
@@ -92,19 +98,7 @@ fn structure_model_misfit_on_the_empty_record_is_small() {
         a += 2.0 * period;
     }
 
-    let out_dir = common::scratch("empty_tank_case_table");
-    let o = common::run(
-        0,
-        &[
-            "run",
-            "cases/empty_tank.toml",
-            "-q",
-            "--out",
-            out_dir.to_str().unwrap(),
-        ],
-        120,
-    );
-    assert!(o.status.success(), "{}", common::text(&o));
+    let out_dir = run_empty_tank("empty_tank_case_table");
     let o = common::run(
         0,
         &[

@@ -151,6 +151,22 @@ pub struct FluidSpec {
     /// z range of the water block, m from the back wall (3D only); default: the whole breadth.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub region_z: Option<[f64; 2]>,
+    /// 2D only: the shear of the front and back walls that a 2D run leaves out (README "Side walls in 2D").
+    #[serde(default)]
+    pub side_walls: SideWalls,
+    /// Frequency of the side walls' Stokes layers, rad/s; default: the tank's first linear sloshing mode.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub side_wall_omega: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SideWalls {
+    /// A strictly 2D flow: no front and back walls.
+    #[default]
+    None,
+    /// Laminar oscillatory (Stokes) boundary layers on the two walls `tank.breadth` apart.
+    StokesLayer,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -651,6 +667,30 @@ impl Case {
             }
             if z1 - z0 < n.l0 {
                 return Err(self.bad("fluid.region_z", "is narrower than one particle spacing l0"));
+            }
+        }
+
+        if f.side_walls == SideWalls::StokesLayer && n.dimension != 2 {
+            return Err(self.bad(
+                "fluid.side_walls",
+                format!(
+                    "\"stokes_layer\" models the walls a 2D run leaves out, but numerics.dimension = {} resolves them",
+                    n.dimension
+                ),
+            ));
+        }
+        if let Some(w) = f.side_wall_omega {
+            if f.side_walls == SideWalls::None {
+                return Err(self.bad(
+                    "fluid.side_wall_omega",
+                    "is set but fluid.side_walls is \"none\"",
+                ));
+            }
+            if !(w.is_finite() && w > 0.0) {
+                return Err(self.bad(
+                    "fluid.side_wall_omega",
+                    format!("must be > 0 rad/s, got {w}"),
+                ));
             }
         }
 

@@ -78,6 +78,8 @@ pub const KEYS: &[Key] = &[
     k("fluid.fill_height", "m", R, "water depth above the inner bottom (0: empty tank, no particles)"),
     k("fluid.region_x", "m", Unset("whole length"), "[x0, x1] of the water block from the left wall"),
     k("fluid.region_z", "m", Unset("whole breadth"), "[z0, z1] of the water block from the back wall (3D only; rejected in 2D)"),
+    k("fluid.side_walls", "", T("\"none\""), "2D only: `\"stokes_layer\"` adds the laminar shear of the front and back walls `tank.breadth` apart"),
+    k("fluid.side_wall_omega", "rad/s", Unset("the tank's first linear sloshing mode"), "frequency of the side walls' Stokes layers"),
     k("numerics.dimension", "", R, "2 or 3"),
     k("numerics.l0", "m", R, "particle spacing"),
     k("numerics.dt_policy", "", R, "`\"fixed\"` (dt) or `\"cfl\"` (cfl l0 / max speed within [dt_min, dt_max])"),

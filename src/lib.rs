@@ -24,6 +24,7 @@ pub mod progress;
 pub mod report;
 pub mod roll;
 pub mod selftest;
+pub mod side_walls;
 pub mod sim;
 pub mod stages;
 pub mod step;

@@ -409,6 +409,7 @@ pub fn run(
         }
         domain.broadcast_f64s(0, &mut pending_motion);
         drop(ode);
+        let pose_old = Pose::new(sample.phi, sample.phi_dot, center);
         sample = MotionSample::from_array(&pending_motion);
         let pose_new = Pose::new(sample.phi, sample.phi_dot, center);
 
@@ -426,7 +427,7 @@ pub fn run(
                 }
                 balancer.count += 1;
             }
-            report = match f.step(&mut domain, dt, &pose_new, step, t) {
+            report = match f.step(&mut domain, dt, &pose_old, &pose_new, step, t) {
                 Ok(r) => r,
                 Err(source) => {
                     break Err(SimError::Step {

@@ -5,7 +5,7 @@
 //! Walls and dummies move rigidly with the tank pose handed in by the caller; the fluid sees their
 //! velocities in the viscous and divergence terms.
 
-use crate::case::{Case, GradientModel, WallPressure};
+use crate::case::{Case, GradientModel, SideWalls, WallPressure};
 use crate::domain::{Domain, DomainError};
 use crate::fault::{self, FaultKind, Injection};
 use crate::geometry::{Pose, TankBox, Vec3};
@@ -15,6 +15,7 @@ use crate::operators::{divergence_pair, gradient_pair, kernel, LatticeConstants}
 use crate::particles::{BoundaryLayers, Kind, Particles};
 use crate::petsc::PetscInt;
 use crate::ppe::{PpeError, PpeSolver, PpeStats, PpeSystem};
+use crate::side_walls::StokesLayers;
 use crate::stages::{Stages, Timed};
 
 /// Physical and numerical constants of the fluid step.
@@ -45,6 +46,20 @@ pub struct FluidParams {
     pub collision_distance: f64,
     /// Particle-shifting coefficient (0: off).
     pub shifting: f64,
+    /// The Stokes layers of the front and back walls a 2D run leaves out (None: off).
+    pub side_walls: Option<StokesLayers>,
+}
+
+/// The case's Stokes layers of the 2D side walls, at the first linear sloshing mode unless given.
+fn side_walls(case: &Case) -> Option<StokesLayers> {
+    let f = &case.fluid;
+    (f.side_walls == SideWalls::StokesLayer).then(|| {
+        let k = std::f64::consts::PI / case.tank.length;
+        let omega = f
+            .side_wall_omega
+            .unwrap_or_else(|| (f.gravity * k * (k * f.fill_height).tanh()).sqrt());
+        StokesLayers::new(case.tank.breadth, f.kinematic_viscosity, omega)
+    })
 }
 
 impl FluidParams {
@@ -72,6 +87,7 @@ impl FluidParams {
             gradient: n.gradient,
             collision_distance: n.collision_distance * l0,
             shifting: n.shifting,
+            side_walls: side_walls(case),
         }
     }
 
@@ -394,6 +410,7 @@ impl<'p> Fluid<'p> {
         &mut self,
         domain: &mut Domain,
         dt: f64,
+        pose_old: &Pose,
         pose_new: &Pose,
         step: u64,
         time: f64,
@@ -428,6 +445,9 @@ impl<'p> Fluid<'p> {
         self.u_new.clear();
         self.u_new.resize(n_local, Vec3::zeros());
         let lapf = self.lap.laplacian_factor(dim);
+        let mass = prm.mass();
+        // Moment about the axis of the side walls' shear on the fluid, reacted by the tank.
+        let mut q_side = 0.0;
         for i in 0..n_owned {
             if self.p.kind[i] != Kind::Fluid {
                 continue;
@@ -445,6 +465,17 @@ impl<'p> Fluid<'p> {
                     }
                 }
                 acc += lu * (prm.viscosity * lapf);
+            }
+            if let Some(layers) = &prm.side_walls {
+                let r = self.p.pos[i];
+                let (w_old, w_new) = (pose_old.rigid_velocity(&r), pose_new.rigid_velocity(&r));
+                let u0 = self.ustar[i];
+                let u = layers.advance(u0, acc, w_old, w_new, dt);
+                let f = (u - u0) / dt - acc;
+                let arm = r - pose_new.center;
+                q_side += -mass * (arm.x * f.y - arm.y * f.x);
+                self.ustar[i] = u;
+                continue;
             }
             self.ustar[i] += acc * dt;
         }
@@ -691,10 +722,9 @@ impl<'p> Fluid<'p> {
         // Corrector and the fluid moment on the walls.
         let t_ops = Timed::start(&self.stages, |s| s.operators);
         let gfac = d / self.nd.n0;
-        let q = self.wall_moment(n_owned, pose_new);
+        let q = self.wall_moment(n_owned, pose_new) + q_side;
         let (mut ke, mut pe, mut vmax, mut amax): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
         let mut xsum = 0.0;
-        let mass = prm.mass();
         let mut counts = (0u64, 0u64, 0u64);
         let mut through = 0u64;
         let mut guarded = 0u64;

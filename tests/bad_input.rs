@@ -181,6 +181,18 @@ fn table(dir: &Path) -> Vec<Bad> {
             "3D-only",
         ),
         set(
+            "2D side-wall layers in a 3D run",
+            "numerics.dimension=3",
+            "fluid.side_walls",
+            "2D run leaves out",
+        ),
+        set(
+            "negative side-wall frequency",
+            "fluid.side_wall_omega=-1.0",
+            "fluid.side_wall_omega",
+            "must be > 0",
+        ),
+        set(
             "dimension 4",
             "numerics.dimension=4",
             "numerics.dimension",

@@ -222,6 +222,9 @@ pub struct NumericsSpec {
     /// Wall pressure: "ppe" (wall particles solve the PPE) or "extrapolated" (hydrostatic Neumann).
     #[serde(default = "default_wall_pressure")]
     pub wall_pressure: WallPressure,
+    /// The Dirichlet value of free-surface particles (README "Surface pressure").
+    #[serde(default)]
+    pub surface_pressure: SurfacePressure,
     /// Collision distance, in l0: approaching particles closer than this collide inelastically (0: off).
     #[serde(default = "default_collision")]
     pub collision_distance: f64,
@@ -240,6 +243,16 @@ pub enum GradientModel {
     Koshizuka,
     /// Zhang & Wan, METHOD.md section 3: (P_i + P_j) / r^2 (r_j - r_i) W, always repulsive.
     ZhangWan,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SurfacePressure {
+    /// P = 0 on the surface particles (METHOD.md section 3).
+    #[default]
+    Zero,
+    /// P = 0 half a spacing outside them: P = -rho (l0 / 2) g . n, n the outward normal, clamped at 0.
+    HalfSpacing,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -5,7 +5,7 @@
 //! Walls and dummies move rigidly with the tank pose handed in by the caller; the fluid sees their
 //! velocities in the viscous and divergence terms.
 
-use crate::case::{Case, GradientModel, SideWalls, WallPressure};
+use crate::case::{Case, GradientModel, SideWalls, SurfacePressure, WallPressure};
 use crate::domain::{Domain, DomainError};
 use crate::fault::{self, FaultKind, Injection};
 use crate::geometry::{Pose, TankBox, Vec3};
@@ -46,6 +46,8 @@ pub struct FluidParams {
     pub collision_distance: f64,
     /// Particle-shifting coefficient (0: off).
     pub shifting: f64,
+    /// Surface particles take P = -rho (l0/2) g . n instead of 0.
+    pub surface_half_spacing: bool,
     /// The Stokes layers of the front and back walls a 2D run leaves out (None: off).
     pub side_walls: Option<StokesLayers>,
 }
@@ -88,6 +90,7 @@ impl FluidParams {
             collision_distance: n.collision_distance * l0,
             shifting: n.shifting,
             side_walls: side_walls(case),
+            surface_half_spacing: n.surface_pressure == SurfacePressure::HalfSpacing,
         }
     }
 
@@ -234,6 +237,8 @@ pub struct Fluid<'p> {
     active_wall: Vec<bool>,
     /// Asymmetry vector F_i at r* (points away from the crowded side).
     asymmetry: Vec<Vec3>,
+    /// Dirichlet pressure of the free-surface particles (0 unless `surface_half_spacing`), ghosts included.
+    dirichlet: Vec<f64>,
     ppe_index: Vec<i32>,
     ustar: Vec<Vec3>,
     /// Velocities at the start of the step (for the acceleration bound of the CFL policy).
@@ -284,6 +289,7 @@ impl<'p> Fluid<'p> {
             in_scene: Vec::new(),
             active_wall: Vec::new(),
             asymmetry: Vec::new(),
+            dirichlet: Vec::new(),
             ppe_index: Vec::new(),
             ustar: Vec::new(),
             u_old: Vec::new(),
@@ -591,6 +597,26 @@ impl<'p> Fluid<'p> {
             });
         }
 
+        // The surface's Dirichlet values: with half_spacing, P = 0 lies l0/2 outside the particle along the
+        // outward normal F/|F|, with the hydrostatic gradient rho g there (a free-falling drop has none, so
+        // particles below half the lattice density keep 0).
+        self.dirichlet.clear();
+        self.dirichlet.resize(n_local, 0.0);
+        if prm.surface_half_spacing {
+            for i in 0..n_owned {
+                let f = self.asymmetry[i];
+                if self.surface[i]
+                    && self.p.kind[i] == Kind::Fluid
+                    && self.number_density[i] >= 0.5 * self.nd.n0
+                    && f.norm() > 0.0
+                {
+                    let outward = f / f.norm();
+                    self.dirichlet[i] = (-0.5 * prm.l0 * prm.density * gvec.dot(&outward)).max(0.0);
+                }
+            }
+            domain.update_ghosts_f64(&mut self.dirichlet, n_owned)?;
+        }
+
         // PPE numbering: owned, non-surface fluid and active walls, offset by rank.
         self.ppe_index.clear();
         self.ppe_index.resize(n_local, -1);
@@ -646,6 +672,8 @@ impl<'p> Fluid<'p> {
             let (pi, ui) = (self.p.pos[i], self.p.vel[i]);
             let mut div = 0.0;
             let mut diag = kc;
+            // Dirichlet neighbours' share, moved to the right-hand side.
+            let mut known = 0.0;
             row.clear();
             row.push((self.ppe_index[i], 0.0));
             let (js, ws) = self.near.of(i);
@@ -666,6 +694,8 @@ impl<'p> Fluid<'p> {
                     diag += a;
                     if idx >= 0 {
                         row.push((idx, -a));
+                    } else {
+                        known += a * self.dirichlet[j];
                     }
                 }
             }
@@ -675,7 +705,8 @@ impl<'p> Fluid<'p> {
             let compress = (self.number_density[i] - self.nd.n0) / self.nd.n0;
             let b = (1.0 - prm.gamma) * rho / dt * div - prm.gamma * rho / (dt * dt) * compress;
             let prev = self.p.pressure[i];
-            self.sys.push_row(row.iter().copied(), -b + kc * prev, prev);
+            self.sys
+                .push_row(row.iter().copied(), -b + kc * prev + known, prev);
         }
         report.operators_s += t_ops.stop();
 
@@ -703,14 +734,14 @@ impl<'p> Fluid<'p> {
                 self.p.pressure[i] = self.solution[k].max(0.0);
                 k += 1;
             } else {
-                self.p.pressure[i] = 0.0;
+                self.p.pressure[i] = self.dirichlet[i];
             }
         }
         let t = Timed::start(&self.stages, |s| s.halo);
         domain.update_ghosts_f64(&mut self.p.pressure, n_owned)?;
         for i in n_owned..n_local {
             if self.p.kind[i] == Kind::Dummy || self.ppe_index[i] < 0 {
-                self.p.pressure[i] = 0.0;
+                self.p.pressure[i] = self.dirichlet[i];
             }
         }
         if !prm.wall_ppe {

@@ -12,6 +12,8 @@ use mps_petsc::io::read_snapshot;
 
 struct Outcome {
     l2: f64,
+    /// Mean of P - rho g (h - y) over the particles deeper than 3 l0, in rho g l0.
+    bias: f64,
     ids: Vec<u64>,
     pressure_by_id: Vec<(u64, f64)>,
 }
@@ -71,6 +73,7 @@ fn run_case(r: &Run) -> Outcome {
     let dim = snap.dim;
     let (rho, g) = (998.0, 9.81);
     let (mut num, mut den) = (0.0, 0.0);
+    let (mut err_sum, mut deep) = (0.0, 0usize);
     let mut ids = Vec::new();
     let mut pressure_by_id = Vec::new();
     for k in 0..snap.n_particles as usize {
@@ -84,6 +87,8 @@ fn run_case(r: &Run) -> Outcome {
             let exact = rho * g * (level - y);
             num += (snap.pressure[k] - exact).powi(2);
             den += exact * exact;
+            err_sum += snap.pressure[k] - exact;
+            deep += 1;
         }
     }
     ids.sort();
@@ -101,6 +106,7 @@ fn run_case(r: &Run) -> Outcome {
     assert!(ke < ke_bound * pe_scale, "kinetic energy {ke} J too large");
     Outcome {
         l2: (num / den).sqrt(),
+        bias: err_sum / deep.max(1) as f64 / (rho * g * l0),
         ids,
         pressure_by_id,
     }
@@ -170,6 +176,49 @@ fn hydrostatic_2d_half_second() {
     });
     println!("2D hydrostatic L2 error at 0.5 s: {:.4}", a.l2);
     assert!(a.l2 <= 0.02, "L2 error {} above 2%", a.l2);
+}
+
+/// METHOD.md's P = 0 on the surface particles puts the water's top on their centres, l0/2 below the
+/// real one: after 0.25 s every layer is low by about 0.35 rho g l0 (README "Known limits"). With
+/// `surface_pressure = "half_spacing"` the zero lies l0/2 outside them, and the bias must shrink to a
+/// third of that at most (measured +0.12 against -0.35 rho g l0).
+#[test]
+fn half_spacing_surface_removes_the_level_bias() {
+    let l0 = 0.004;
+    let m = 998.0 * l0 * l0 * 0.062;
+    let run = |name, sets| {
+        run_case(&Run {
+            name,
+            np: 0,
+            case: "cases/hydrostatic_2d.toml",
+            sets,
+            l0,
+            level: 0.092,
+            mass_scale: m,
+            end: 0.25,
+            ke_bound: 1e-3,
+        })
+    };
+    let zero = run("hydro2d_zero", &[]);
+    let half = run(
+        "hydro2d_half",
+        &["numerics.surface_pressure=\"half_spacing\""],
+    );
+    println!(
+        "mean error at 0.25 s: P = 0 {:+.3}, half spacing {:+.3} rho g l0 (L2 {:.4} / {:.4})",
+        zero.bias, half.bias, zero.l2, half.l2
+    );
+    assert!(
+        zero.bias < -0.2,
+        "the P = 0 bias is gone ({}): re-measure",
+        zero.bias
+    );
+    assert!(
+        half.bias.abs() < zero.bias.abs() / 3.0,
+        "half-spacing bias {}",
+        half.bias
+    );
+    assert!(half.l2 <= 0.02, "L2 error {} above 2%", half.l2);
 }
 
 #[test]

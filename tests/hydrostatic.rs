@@ -247,3 +247,81 @@ fn hydrostatic_3d_pressure() {
     println!("3D hydrostatic L2 error: {:.4}", a.l2);
     assert!(a.l2 <= 0.02, "L2 error {} above 2%", a.l2);
 }
+
+/// 3D still water after it has settled, 0.3-0.5 s, on 2 ranks: the 5 mm section with the surface zero half
+/// a spacing outside the surface particles and radii 3.1/3.1 (README "Known limits" has the defaults'
+/// figures). The column breathes: its mean pressure swings by about 1.5% of rho g h over 0.05-0.1 s, so the
+/// settled pressure is each particle's mean over the 11 snapshots 0.3, 0.32, ..., 0.5 s. That mean must be
+/// within 2% (L2, particles deeper than 3 l0; measured 1.41% on 1 rank), every instantaneous snapshot within
+/// 3% (measured 1.30-2.56%), and the fluid count conserved.
+#[test]
+fn hydrostatic_3d_settled_pressure() {
+    let (l0, level, rho, g) = (0.005, 0.09, 998.0, 9.81);
+    let dir = common::scratch("hydro3d_settled");
+    let out = common::run(
+        2,
+        &[
+            "run",
+            "cases/hydrostatic_3d.toml",
+            "-q",
+            "--out",
+            dir.to_str().unwrap(),
+            "--set",
+            "numerics.l0=0.005",
+            "--set",
+            "tank.length=0.3",
+            "--set",
+            "tank.breadth=0.04",
+            "--set",
+            "fluid.fill_height=0.09",
+            "--set",
+            "numerics.end_time=0.5",
+            "--set",
+            "output.snapshot_interval=0.02",
+            "--set",
+            "numerics.surface_pressure=\"half_spacing\"",
+            "--set",
+            "numerics.re_number_density=3.1",
+        ],
+        900,
+    );
+    assert!(out.status.success(), "{}", common::text(&out));
+    let mut sum: std::collections::BTreeMap<u64, (f64, f64, usize)> = Default::default();
+    let mut worst: f64 = 0.0;
+    let mut used = 0;
+    for k in 15..=25 {
+        let snap = read_snapshot(&dir.join(format!("snapshot_{k:06}.h5"))).expect("snapshot");
+        assert!(snap.time_s > 0.29, "snapshot {k} at {} s", snap.time_s);
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in 0..snap.n_particles as usize {
+            if snap.kind[i] != 0 {
+                continue;
+            }
+            let y = snap.position[i * 3 + 1];
+            let e = sum.entry(snap.id[i]).or_insert((0.0, 0.0, 0));
+            *e = (e.0 + snap.pressure[i], e.1 + y, e.2 + 1);
+            if y < level - 3.0 * l0 {
+                let exact = rho * g * (level - y);
+                num += (snap.pressure[i] - exact).powi(2);
+                den += exact * exact;
+            }
+        }
+        worst = worst.max((num / den).sqrt());
+        used += 1;
+    }
+    assert_eq!(used, 11);
+    assert!(sum.values().all(|v| v.2 == used), "fluid count changed");
+    let (mut num, mut den) = (0.0, 0.0);
+    for (p, y, n) in sum.values() {
+        let (p, y) = (p / *n as f64, y / *n as f64);
+        if y < level - 3.0 * l0 {
+            let exact = rho * g * (level - y);
+            num += (p - exact).powi(2);
+            den += exact * exact;
+        }
+    }
+    let l2 = (num / den).sqrt();
+    println!("3D settled: time-averaged L2 {l2:.4}, worst snapshot {worst:.4}");
+    assert!(l2 <= 0.02, "time-averaged L2 error {l2} above 2%");
+    assert!(worst <= 0.03, "a snapshot's L2 error {worst} above 3%");
+}

@@ -472,18 +472,19 @@ impl<'p> Fluid<'p> {
                 }
                 acc += lu * (prm.viscosity * lapf);
             }
-            if let Some(layers) = &prm.side_walls {
-                let r = self.p.pos[i];
-                let (w_old, w_new) = (pose_old.rigid_velocity(&r), pose_new.rigid_velocity(&r));
-                let u0 = self.ustar[i];
-                let u = layers.advance(u0, acc, w_old, w_new, dt);
-                let f = (u - u0) / dt - acc;
-                let arm = r - pose_new.center;
-                q_side += -mass * (arm.x * f.y - arm.y * f.x);
-                self.ustar[i] = u;
-                continue;
-            }
-            self.ustar[i] += acc * dt;
+            let u0 = self.ustar[i];
+            self.ustar[i] = match &prm.side_walls {
+                None => u0 + acc * dt,
+                Some(layers) => {
+                    let r = self.p.pos[i];
+                    let (w_old, w_new) = (pose_old.rigid_velocity(&r), pose_new.rigid_velocity(&r));
+                    let u = layers.advance(u0, acc, w_old, w_new, dt);
+                    let f = (u - u0) / dt - acc;
+                    let arm = r - pose_new.center;
+                    q_side -= mass * (arm.x * f.y - arm.y * f.x);
+                    u
+                }
+            };
         }
 
         // Walls to the new pose; fluid to r*.

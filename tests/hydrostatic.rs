@@ -2,8 +2,9 @@
 //! error of at most 2%, no particle may leave the tank, the fluid count is conserved, and the kinetic
 //! energy stays below 1e-4 of the water's potential-energy scale M g h.
 //!
-//! Scope, stated honestly: from a hydrostatic start, 0.06 s (300 steps at the paper's dt, a 3% bound: the
-//! start-up transient) for the np = 1 / np = 2 comparison and 3D, then the 2% bound at 0.5 s in 2D and on the
+//! Scope, stated honestly: from zero pressure (the cases set fluid.initial_pressure = "zero", so the
+//! PPE alone builds the field), 0.06 s (300 steps at the paper's dt, a 3% bound: the start-up
+//! transient) for the np = 1 / np = 2 comparison and 3D, then the 2% bound at 0.5 s in 2D and on the
 //! 3D column averaged over 0.3-0.5 s. The velocity noise grows slowly over longer runs (docs/stability.md,
 //! "Known limits"), so this guards the pressure field and the decomposition, not long-time settling.
 mod common;

@@ -15,7 +15,7 @@
 
 use crate::base::excitation::ExcitationError;
 use crate::base::geometry::{Pose, Vec3};
-use crate::config::case::{Case, DtPolicy};
+use crate::config::case::{Case, DtPolicy, InitialPressure};
 use crate::io::checkpoint::{self, CheckpointError, RunState};
 use crate::io::probes::Probes;
 use crate::io::progress::{self, Progress};
@@ -407,7 +407,7 @@ fn make_fluid<'p>(
         }
     };
     configure_fluid(&mut f, petsc, stages, inject)?;
-    if fresh {
+    if fresh && case.fluid.initial_pressure == InitialPressure::Hydrostatic {
         // The level in the world frame: the highest fluid particle centre plus l0/2.
         let top =
             f.p.pos

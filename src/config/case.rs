@@ -157,6 +157,19 @@ pub struct FluidSpec {
     /// Frequency of the side walls' Stokes layers, rad/s; default: the tank's first linear sloshing mode.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub side_wall_omega: Option<f64>,
+    /// The pressure a fresh run starts from.
+    #[serde(default)]
+    pub initial_pressure: InitialPressure,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialPressure {
+    /// rho g (level - y) on fluid and wall particles.
+    #[default]
+    Hydrostatic,
+    /// P = 0 everywhere: the pressure must build up from the PPE alone (still-water tests).
+    Zero,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -216,7 +229,8 @@ pub struct NumericsSpec {
     /// (at least 10x the largest flow speed).
     #[serde(default = "default_sound_speed")]
     pub sound_speed: f64,
-    /// Pressure-gradient model: "koshizuka" (P_j - P_min,i) or "zhang_wan" ((P_i + P_j)).
+    /// Pressure-gradient model: "koshizuka" (P_j - P_min,i), "zhang_wan" ((P_i + P_j)), or with the
+    /// corrective matrix "corrected_pmin" (P_j - P_min,i) and "corrected" (P_j - P_i).
     #[serde(default = "default_gradient")]
     pub gradient: GradientModel,
     /// Wall pressure: "ppe" (wall particles solve the PPE), "extrapolated" (hydrostatic Neumann) or
@@ -262,6 +276,11 @@ pub enum GradientModel {
     Koshizuka,
     /// Zhang & Wan, docs/method.md: (P_i + P_j) / r^2 (r_j - r_i) W, always repulsive.
     ZhangWan,
+    /// Koshizuka's (P_j - P_min,i) times the corrective matrix C_i (docs/method.md, "Corrected gradient").
+    CorrectedPmin,
+    /// (P_j - P_i) times the corrective matrix C_i: exact for a linear field on any particle
+    /// arrangement with full support (docs/method.md, "Corrected gradient").
+    Corrected,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]

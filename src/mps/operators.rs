@@ -128,8 +128,9 @@ pub fn divergence_pair(uij: &Vec3, rij: &Vec3, r2: f64, w: f64) -> f64 {
 
 /// <grad P>_i = D/n0 sum_j P_ij / r_ij^2 (r_j - r_i) W(r_ij) over i's pairs `js` with weights `ws`
 /// (docs/method.md, "Pressure gradient"): P_ij = P_j - P_min,i with P_min,i the least pressure of
-/// i and its neighbours (Koshizuka & Oka), or P_j + P_i (Zhang & Wan, always repulsive). `d_over_n0` is
-/// D/n0.
+/// i and its neighbours (Koshizuka & Oka), or P_j + P_i (Zhang & Wan, always repulsive). The corrected
+/// models multiply the sum by the corrective matrix C_i of [`correction_matrix`], with
+/// P_ij = P_j - P_min,i or P_j - P_i. `d_over_n0` is D/n0.
 pub fn gradient(
     pos: &[Vec3],
     p: &[f64],
@@ -140,20 +141,63 @@ pub fn gradient(
     d_over_n0: f64,
 ) -> Vec3 {
     let (pi, p_i) = (pos[i], p[i]);
-    let koshizuka = model == GradientModel::Koshizuka;
-    let pmin = if koshizuka {
-        js.iter().map(|&j| p[j as usize]).fold(p_i, f64::min)
-    } else {
-        0.0
+    let pmin = || js.iter().map(|&j| p[j as usize]).fold(p_i, f64::min);
+    // The pressure each pair's term is measured from (subtracted), or added for Zhang & Wan.
+    let (base, sign) = match model {
+        GradientModel::Koshizuka | GradientModel::CorrectedPmin => (pmin(), -1.0),
+        GradientModel::ZhangWan => (p_i, 1.0),
+        GradientModel::Corrected => (p_i, -1.0),
     };
     let mut grad = Vec3::zeros();
     for (&j, &w) in js.iter().zip(ws) {
         let j = j as usize;
         let rij = pos[j] - pi;
-        let psum = if koshizuka { p[j] - pmin } else { p[j] + p_i };
-        grad += gradient_pair(&rij, rij.norm_squared(), psum, w);
+        grad += gradient_pair(&rij, rij.norm_squared(), p[j] + sign * base, w);
     }
-    grad * d_over_n0
+    let grad = grad * d_over_n0;
+    match model {
+        GradientModel::CorrectedPmin | GradientModel::Corrected => {
+            match correction_matrix(pos, i, js, ws, d_over_n0) {
+                Some(c) => c * grad,
+                None => grad,
+            }
+        }
+        _ => grad,
+    }
+}
+
+/// Smallest eigenvalue of C_i^-1 (1 on the full lattice) below which the corrective matrix is not used:
+/// a particle with a half-empty support (a splash, a thin jet) keeps the plain gradient.
+pub const CORRECTION_MIN_EIGENVALUE: f64 = 0.2;
+
+/// The corrective matrix of the gradient (Randles & Libersky 1996; in MPS, Khayyer & Gotoh 2011,
+/// Duan et al. 2019): C_i = [ D/n0 sum_j (r_ij r_ij^T / r_ij^2) W(r_ij) ]^-1, the inverse of what the
+/// gradient operator gives for a unit linear field, so C_i <grad> is exact for any linear field on any
+/// arrangement of neighbours. In 2D (every z is 0) the z row and column are the identity. None when
+/// the inverse's smallest eigenvalue is below [`CORRECTION_MIN_EIGENVALUE`].
+pub fn correction_matrix(
+    pos: &[Vec3],
+    i: usize,
+    js: &[u32],
+    ws: &[f64],
+    d_over_n0: f64,
+) -> Option<nalgebra::Matrix3<f64>> {
+    let pi = pos[i];
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    for (&j, &w) in js.iter().zip(ws) {
+        let rij = pos[j as usize] - pi;
+        m += rij * rij.transpose() * (w / rij.norm_squared());
+    }
+    m *= d_over_n0;
+    if m[(2, 2)] == 0.0 {
+        // 2D: no z in any pair.
+        m[(2, 2)] = 1.0;
+    }
+    let eig = m.symmetric_eigenvalues();
+    if eig.min() < CORRECTION_MIN_EIGENVALUE {
+        return None;
+    }
+    m.try_inverse()
 }
 
 /// sum_j (u_j - u_i) W(r_ij) over the neighbours `nbrs` of i within `re`: the Laplacian
@@ -247,7 +291,12 @@ mod operator_tests {
                 // Gradient of the linear field P = a . r + 7, in both models.
                 let a = Vec3::new(3.0, -2.0, if dim == 3 { 1.5 } else { 0.0 });
                 let p: Vec<f64> = pos.iter().map(|r| a.dot(r) + 7.0).collect();
-                for model in [GradientModel::Koshizuka, GradientModel::ZhangWan] {
+                for model in [
+                    GradientModel::Koshizuka,
+                    GradientModel::ZhangWan,
+                    GradientModel::CorrectedPmin,
+                    GradientModel::Corrected,
+                ] {
                     let g = gradient(&pos, &p, i, js, ws, model, d_over_n0);
                     assert!(
                         (g - a).norm() < 1e-9 * a.norm(),
@@ -295,5 +344,52 @@ mod operator_tests {
             (grad - want).norm() < 1e-9 * rho * g,
             "{grad:?} vs {want:?}"
         );
+    }
+
+    /// On a disordered arrangement (every particle displaced by up to 0.2 l0, a deterministic
+    /// pseudo-random pattern) the plain gradients of a linear field err at first order, and the corrected
+    /// ones are exact to round-off: C_i inverts exactly what the operator gives for a linear field.
+    /// Tolerance 1e-9 relative for the corrected; the plain must err by more than 1% for the test to mean
+    /// anything.
+    #[test]
+    fn corrected_gradient_is_exact_on_a_disordered_arrangement() {
+        for dim in [2, 3] {
+            let l0 = 0.004;
+            let c = LatticeConstants::new(dim, l0, 3.1);
+            let (mut pos, i) = lattice(dim, l0, 5);
+            let mut seed = 12345u64;
+            let mut jitter = || {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.4 * l0
+            };
+            for r in pos.iter_mut() {
+                r.x += jitter();
+                r.y += jitter();
+                if dim == 3 {
+                    r.z += jitter();
+                }
+            }
+            let (_, near) = lists(&pos, i, c.re, dim);
+            let (js, ws) = near.of(i);
+            let d_over_n0 = dim as f64 / c.n0;
+            let a = Vec3::new(3.0, -2.0, if dim == 3 { 1.5 } else { 0.0 });
+            let p: Vec<f64> = pos.iter().map(|r| a.dot(r) + 7.0).collect();
+            let plain = gradient(&pos, &p, i, js, ws, GradientModel::Koshizuka, d_over_n0);
+            assert!((plain - a).norm() > 1e-2 * a.norm(), "D={dim}: {plain:?}");
+            for model in [GradientModel::Corrected, GradientModel::CorrectedPmin] {
+                let g = gradient(&pos, &p, i, js, ws, model, d_over_n0);
+                let err = if model == GradientModel::Corrected {
+                    (g - a).norm()
+                } else {
+                    // P_min adds C_i times the constant's (nonzero) plain gradient: only the linear part is exact.
+                    let pm = js.iter().map(|&j| p[j as usize]).fold(p[i], f64::min);
+                    let c0: Vec<f64> = pos.iter().map(|_| p[i] - pm).collect();
+                    let k = gradient(&pos, &c0, i, js, ws, GradientModel::ZhangWan, d_over_n0) * 0.5;
+                    let cm = correction_matrix(&pos, i, js, ws, d_over_n0).unwrap();
+                    (g - a - cm * k).norm()
+                };
+                assert!(err < 1e-9 * a.norm(), "{model:?} D={dim}: {g:?}");
+            }
+        }
     }
 }

@@ -62,6 +62,15 @@ impl Pose {
         Vec3::new(-self.phi_dot * d.y, self.phi_dot * d.x, 0.0)
     }
 
+    /// Acceleration of the rigid tank at a world point, with roll acceleration `phi_ddot`:
+    /// phi'' e_z x (r - c) - phi'^2 (r - c) in the roll plane.
+    #[inline]
+    pub fn rigid_acceleration(&self, world: &Vec3, phi_ddot: f64) -> Vec3 {
+        let d = world - self.center;
+        let w2 = self.phi_dot * self.phi_dot;
+        Vec3::new(-phi_ddot * d.y - w2 * d.x, phi_ddot * d.x - w2 * d.y, 0.0)
+    }
+
     /// A body-frame vector expressed in the world frame.
     #[inline]
     pub fn vector_to_world(&self, v: &Vec3) -> Vec3 {

@@ -164,6 +164,16 @@ pub struct FluidSpec {
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+pub enum WallFrame {
+    /// dP/dn = rho g . n: the walls' own acceleration left out.
+    #[default]
+    Inertial,
+    /// dP/dn = rho (g - a_w) . n, a_w the rigid acceleration of the tank at the wall particle.
+    Accelerating,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum InitialPressure {
     /// rho g (level - y) on fluid and wall particles.
     #[default]
@@ -265,6 +275,10 @@ pub struct NumericsSpec {
     /// l_DS / l0 of the dynamic stabilisation.
     #[serde(default = "default_ds_alpha")]
     pub ds_alpha: f64,
+    /// The Neumann condition of the extrapolated wall pressure: dP/dn = rho g . n ("inertial") or
+    /// rho (g - a_wall) . n with the tank's rigid acceleration ("accelerating").
+    #[serde(default)]
+    pub wall_frame: WallFrame,
     /// Simulated end time, s.
     pub end_time: f64,
 }

@@ -135,8 +135,8 @@ impl Fluid<'_> {
         }
         let rm = pose.to_world(&mirror);
         let radius = 1.5 * self.params.l0;
-        let rg = self.params.density * self.params.gravity;
-        let yw = self.p.pos[i].y;
+        let rw = self.p.pos[i];
+        let body_force = self.body_force_at(&rw);
         let (mut num, mut den) = (0.0, 0.0);
         for &j in self.nbrs.of(i) {
             let j = j as usize;
@@ -144,16 +144,31 @@ impl Fluid<'_> {
                 continue;
             }
             let w = kernel((self.p.pos[j] - rm).norm(), radius);
-            num += w * (self.p.pressure[j] + rg * (self.p.pos[j].y - yw));
+            num += w * (self.p.pressure[j] + body_force.dot(&(rw - self.p.pos[j])));
             den += w;
         }
         (den > 0.0).then(|| (num / den).max(0.0))
     }
 
-    /// Pressure at point `at` near particle i, from i's fluid neighbours with the hydrostatic correction:
-    /// sum_j W(|r_j - at|) (P_j + rho g (y_j - y_at)) / sum_j W, clamped at zero; None without fluid nearby.
+    /// rho (g - a_w) at a wall point: the pressure gradient of fluid at rest relative to the tank there,
+    /// with a_w the tank's rigid acceleration when `wall_accelerating`, else 0 (docs/method.md,
+    /// "Wall pressure").
+    fn body_force_at(&self, at: &Vec3) -> Vec3 {
+        let prm = &self.params;
+        let mut g = Vec3::new(0.0, -prm.gravity, 0.0);
+        if prm.wall_accelerating {
+            if let Some(pose) = &self.pose {
+                g -= pose.rigid_acceleration(at, self.roll_accel);
+            }
+        }
+        g * prm.density
+    }
+
+    /// Pressure at point `at` near particle i, from i's fluid neighbours with the Neumann correction:
+    /// sum_j W(|r_j - at|) (P_j + rho (g - a_w) . (r_at - r_j)) / sum_j W, clamped at zero (with a_w = 0,
+    /// P_j + rho g (y_j - y_at)); None without fluid nearby.
     fn fluid_pressure_at(&self, i: usize, at: &Vec3) -> Option<f64> {
-        let rg = self.params.density * self.params.gravity;
+        let body_force = self.body_force_at(at);
         let (mut num, mut den) = (0.0, 0.0);
         for &j in self.nbrs.of(i) {
             let j = j as usize;
@@ -161,7 +176,7 @@ impl Fluid<'_> {
                 continue;
             }
             let w = kernel((self.p.pos[j] - at).norm(), self.lap.re);
-            num += w * (self.p.pressure[j] + rg * (self.p.pos[j].y - at.y));
+            num += w * (self.p.pressure[j] + body_force.dot(&(at - self.p.pos[j])));
             den += w;
         }
         (den > 0.0).then(|| (num / den).max(0.0))

@@ -359,7 +359,9 @@ mod operator_tests {
             let (mut pos, i) = lattice(dim, l0, 5);
             let mut seed = 12345u64;
             let mut jitter = || {
-                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.4 * l0
             };
             for r in pos.iter_mut() {
@@ -384,7 +386,8 @@ mod operator_tests {
                     // P_min adds C_i times the constant's (nonzero) plain gradient: only the linear part is exact.
                     let pm = js.iter().map(|&j| p[j as usize]).fold(p[i], f64::min);
                     let c0: Vec<f64> = pos.iter().map(|_| p[i] - pm).collect();
-                    let k = gradient(&pos, &c0, i, js, ws, GradientModel::ZhangWan, d_over_n0) * 0.5;
+                    let k =
+                        gradient(&pos, &c0, i, js, ws, GradientModel::ZhangWan, d_over_n0) * 0.5;
                     let cm = correction_matrix(&pos, i, js, ws, d_over_n0).unwrap();
                     (g - a - cm * k).norm()
                 };

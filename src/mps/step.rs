@@ -10,7 +10,8 @@
 
 use crate::base::geometry::{Pose, TankBox, Vec3};
 use crate::config::case::{
-    Case, CollisionModel, GradientModel, ShiftingModel, SideWalls, SurfacePressure, WallPressure,
+    Case, CollisionModel, GradientModel, ShiftingModel, SideWalls, SurfacePressure, WallFrame,
+    WallPressure,
 };
 use crate::mps::diagnostics::Local;
 use crate::mps::fault::{self, Injection};
@@ -49,6 +50,9 @@ pub struct FluidParams {
     pub wall_ppe: bool,
     /// Extrapolated wall pressure centred on the mirror point (`wall_pressure = "mirror"`).
     pub wall_mirror: bool,
+    /// The extrapolation's Neumann condition includes the tank's rigid acceleration
+    /// (`wall_frame = "accelerating"`).
+    pub wall_accelerating: bool,
     pub gradient: GradientModel,
     /// Distance below which approaching particles collide, m (0: off).
     pub collision_distance: f64,
@@ -99,6 +103,7 @@ impl FluidParams {
             volume,
             wall_ppe: n.wall_pressure == WallPressure::Ppe,
             wall_mirror: n.wall_pressure == WallPressure::Mirror,
+            wall_accelerating: n.wall_frame == WallFrame::Accelerating,
             gradient: n.gradient,
             collision_distance: n.collision_distance * l0,
             shifting: n.shifting,
@@ -292,6 +297,8 @@ pub struct Fluid<'p> {
     pub(super) stages: Option<Stages>,
     /// The tank's pose at r* of the current step (the mirror points of the walls).
     pub(super) pose: Option<Pose>,
+    /// The tank's roll acceleration over the current step, rad/s^2 (the walls' Neumann condition).
+    pub(super) roll_accel: f64,
 }
 
 impl<'p> Fluid<'p> {
@@ -338,6 +345,7 @@ impl<'p> Fluid<'p> {
             inject: None,
             stages: None,
             pose: None,
+            roll_accel: 0.0,
         }
     }
 
@@ -465,6 +473,7 @@ impl<'p> Fluid<'p> {
         let mut report = StepReport::default();
         let rank = domain.rank();
         self.pose = Some(*pose_new);
+        self.roll_accel = (pose_new.phi_dot - pose_old.phi_dot) / dt;
         // At r^n: ownership, ghosts, neighbour lists.
         self.exchange_at_rn(domain, step, &mut report)?;
         report.neighbors_s += self.build_lists();

@@ -272,6 +272,12 @@ fn dispatch(
                     1e3 * s.mean_halo_s,
                     100.0 * s.pattern_reused as f64 / s.steps.max(1) as f64
                 );
+                if s.rejected_steps > 0 {
+                    println!(
+                        "{} step tries rejected (a particle moved more than half a spacing) and taken again with half the dt: series column rejected_steps",
+                        s.rejected_steps
+                    );
+                }
             }
             if root && c.output.surge_front && s.n_fluid > 0 {
                 let [x0, x1] = c.fluid_region_x();

@@ -83,6 +83,8 @@ pub struct Row<'r> {
     /// Wall-clock seconds of the step.
     pub wall_step: f64,
     pub rebalances: u64,
+    /// Tries of this step rejected for a Courant violation before the one taken.
+    pub retries: u64,
     /// Surge front position (NaN without fluid).
     pub front: f64,
     pub report: &'r StepReport,
@@ -94,7 +96,7 @@ pub type Column = (&'static str, fn(&Row) -> f64);
 
 /// The series columns, in file order; docs/output.md documents each one. The header and every row are
 /// taken from this one table.
-pub const COLUMNS: [Column; 34] = [
+pub const COLUMNS: [Column; 35] = [
     ("t", |r| r.t),
     ("dt", |r| r.dt),
     ("ppe_iterations", |r| r.report.ppe.iterations as f64),
@@ -129,6 +131,7 @@ pub const COLUMNS: [Column; 34] = [
     ("migrated", |r| r.report.migrated as f64),
     ("ghost_ratio", |r| r.report.ghost_ratio),
     ("ppe_mallocs", |r| r.report.ppe.mallocs),
+    ("rejected_steps", |r| r.retries as f64),
 ];
 
 /// The column `output.surge_front` adds after [`COLUMNS`] (the probes' columns follow).
@@ -175,6 +178,8 @@ pub struct RunSummary {
     pub checkpoint: Option<PathBuf>,
     /// Steps whose PPE matrix refilled the previous one (same sparsity on every rank).
     pub pattern_reused: u64,
+    /// Step tries rejected for a Courant violation and taken again with half the dt.
+    pub rejected_steps: u64,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -245,6 +250,8 @@ struct LastGood {
     particles: Particles,
     state: RunState,
     series_rows: usize,
+    /// The motion before the step (what a retried step starts from).
+    sample: MotionSample,
 }
 
 /// Everything a run carries from step to step.
@@ -270,6 +277,9 @@ struct Run<'a> {
     sums: StepReport,
     sum_wall: f64,
     n_fluid: u64,
+    /// Step tries rejected so far, and in the step in progress.
+    rejected_steps: u64,
+    retries_this_step: u64,
 }
 
 /// Runs a case to its end time. Collective: every rank calls it with the same case.
@@ -503,6 +513,8 @@ impl<'a> Run<'a> {
             last_checkpoint: None,
             sums: StepReport::default(),
             sum_wall: 0.0,
+            rejected_steps: 0,
+            retries_this_step: 0,
             n_fluid: 0,
         };
         let (step, t) = (run.clock.step, run.clock.t);
@@ -562,9 +574,7 @@ impl<'a> Run<'a> {
             }
             self.keep_state_before_step();
             let step_t0 = Instant::now();
-            let dt = self.next_dt()?;
-            let (pose_old, pose_new) = self.advance_pose(dt);
-            let (report, front) = self.fluid_step(dt, &pose_old, &pose_new)?;
+            let (dt, pose_new, report, front) = self.step_with_retries()?;
             self.clock.t += dt;
             self.clock.step += 1;
             let wall_step = step_t0.elapsed().as_secs_f64();
@@ -580,23 +590,67 @@ impl<'a> Run<'a> {
         }
     }
 
+    /// One step. With the CFL policy a step in which a particle moved more than MAX_COURANT spacings
+    /// (a sudden acceleration the last step's speeds could not foresee) is taken again from the state
+    /// before it with half the dt, up to `numerics.max_retries` times; each retry is counted in the
+    /// series (`rejected_steps`). Any other failure, or the last retry's, stops the run. Collective.
+    fn step_with_retries(&mut self) -> Result<(f64, Pose, StepReport, f64), SimError> {
+        let mut cap = f64::INFINITY;
+        let mut tries = 0;
+        self.retries_this_step = 0;
+        loop {
+            let dt = self.next_dt(cap)?;
+            let (pose_old, pose_new) = self.advance_pose(dt);
+            match self.fluid_step(dt, &pose_old, &pose_new) {
+                Ok((report, front)) => return Ok((dt, pose_new, report, front)),
+                Err(SimError::Step {
+                    source: StepError::TooFast { .. },
+                    ..
+                }) if self.case.numerics.dt_policy == DtPolicy::Cfl
+                    && tries < self.case.numerics.max_retries =>
+                {
+                    self.restore_state_before_step();
+                    cap = 0.5 * dt;
+                    tries += 1;
+                    self.retries_this_step = tries as u64;
+                    self.rejected_steps += 1;
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// Puts back what a failed step changed: the particles, the roll ODE and the motion sample.
+    fn restore_state_before_step(&mut self) {
+        if let Some(f) = self.fluid.as_mut() {
+            f.restore_owned(&self.last_good.particles);
+        }
+        if let Some(s) = self.last_good.state.roll {
+            checkpoint::restore_roll(&mut self.motion, s);
+        }
+        self.sample = self.last_good.sample;
+    }
+
     fn keep_state_before_step(&mut self) {
         if let Some(f) = self.fluid.as_ref() {
-            checkpoint::copy_owned(&f.p, &mut self.last_good.particles);
+            f.p.copy_owned_to(&mut self.last_good.particles);
         }
         // The index of snapshots is not needed here: a failed step keeps the one already written.
         self.last_good.state = self.state(&[]);
         self.last_good.series_rows = self.series.as_ref().map_or(0, |s| s.len());
+        self.last_good.sample = self.sample;
     }
 
-    /// The time step from the policy, the same on every rank, cut to land on the end time.
-    fn next_dt(&mut self) -> Result<f64, SimError> {
+    /// The time step from the policy, at most `cap` (a retried step), the same on every rank, cut to
+    /// land on the end time.
+    fn next_dt(&mut self, cap: f64) -> Result<f64, SimError> {
         let case = self.case;
         let mut dt = case.numerics.dt;
         if case.numerics.dt_policy == DtPolicy::Cfl {
             self.inject_speed();
             dt = match self.clock.dt_controller.next(case, self.motion.dt_bound()) {
-                Ok(dt) => dt,
+                Ok(dt) if dt.min(cap) >= case.numerics.dt_min => dt.min(cap),
+                Ok(dt) => return Err(self.dt_collapse(dt.min(cap))),
                 Err(bad) => return Err(self.dt_collapse(bad)),
             };
             self.clock.dt_controller.last_dt = dt;
@@ -734,6 +788,7 @@ impl<'a> Run<'a> {
             dt,
             wall_step,
             rebalances: self.balancer.count,
+            retries: self.retries_this_step,
             front,
             report,
             sample: &self.sample,
@@ -851,6 +906,7 @@ impl<'a> Run<'a> {
             interrupted: ending == Ending::Signal,
             checkpoint: self.last_checkpoint.map(|_| self.ck_path()),
             pattern_reused: self.fluid.as_ref().map_or(0, |f| f.ppe_pattern_reused()),
+            rejected_steps: self.rejected_steps,
         }
     }
 

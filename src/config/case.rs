@@ -279,6 +279,10 @@ pub struct NumericsSpec {
     /// rho (g - a_wall) . n with the tank's rigid acceleration ("accelerating").
     #[serde(default)]
     pub wall_frame: WallFrame,
+    /// dt_policy = "cfl": a step in which a particle moves more than half a spacing is taken again
+    /// with half the dt, up to this many times (0: it stops the run).
+    #[serde(default = "default_max_retries")]
+    pub max_retries: u32,
     /// Simulated end time, s.
     pub end_time: f64,
 }
@@ -346,6 +350,10 @@ fn default_shifting_a() -> f64 {
 fn default_shifting_floor() -> f64 {
     1e-3
 }
+fn default_max_retries() -> u32 {
+    3
+}
+
 fn default_ds_alpha() -> f64 {
     0.8
 }

@@ -43,6 +43,16 @@ const fn k(
 use KeyDefault::{Required as R, Shown, Toml as T, Unset};
 
 /// The table, in the order of docs/keys.md.
+/// The TOML literal a key takes when left out, if it has one.
+pub fn default_literal(path: &str) -> Option<&'static str> {
+    KEYS.iter()
+        .find(|k| k.path == path)
+        .and_then(|k| match k.default {
+            KeyDefault::Toml(v) | KeyDefault::Shown(v, _) => Some(v),
+            _ => None,
+        })
+}
+
 pub const KEYS: &[Key] = &[
     k("title", "", T("\"\""), "free text shown by `check`"),
     k("tank.length", "m", R, "inner length along x (the roll plane)"),
@@ -104,6 +114,7 @@ pub const KEYS: &[Key] = &[
     k("numerics.shifting_floor", "", T("0.001"), "lind: A_floor, the velocity-independent part of D"),
     k("numerics.collision_model", "", T("\"inelastic\""), "`\"inelastic\"` (collisions at collision_distance) or `\"dynamic_stabilization\"` (Tsuruta et al. 2013, pairs closer than ds_alpha l0)"),
     k("numerics.ds_alpha", "l0", T("0.8"), "dynamic_stabilization: l_DS, the spacing it restores"),
+    k("numerics.max_retries", "", T("3"), "dt_policy = \"cfl\": a step in which a particle moves more than 0.5 l0 is taken again with half the dt, up to this many times (0: it stops the run)"),
     k("numerics.wall_frame", "", T("\"inertial\""), "Neumann condition of the extrapolated wall pressure: `\"inertial\"` (rho g . n) or `\"accelerating\"` (rho (g - a_wall) . n, the tank's rigid acceleration)"),
     k("numerics.end_time", "s", R, "simulated end time"),
     k("output.directory", "path", R, "output directory, relative to the working directory (`--out` wins)"),

@@ -96,27 +96,6 @@ pub fn restore_roll(m: &mut Motion, s: [f64; 3]) {
     }
 }
 
-/// Copies the owned particles of `p` into `dst` (reusing its storage): the cheap pre-step copy that a
-/// failed step falls back on.
-pub fn copy_owned(p: &Particles, dst: &mut Particles) {
-    let n = p.n_owned;
-    dst.dim = p.dim;
-    dst.l0 = p.l0;
-    dst.pos.clear();
-    dst.pos.extend_from_slice(&p.pos[..n]);
-    dst.vel.clear();
-    dst.vel.extend_from_slice(&p.vel[..n]);
-    dst.body.clear();
-    dst.body.extend_from_slice(&p.body[..n]);
-    dst.pressure.clear();
-    dst.pressure.extend_from_slice(&p.pressure[..n]);
-    dst.kind.clear();
-    dst.kind.extend_from_slice(&p.kind[..n]);
-    dst.id.clear();
-    dst.id.extend_from_slice(&p.id[..n]);
-    dst.n_owned = n;
-}
-
 /// The case keys a checkpoint must agree on, flattened to `key.path = value`: everything but the title,
 /// the end time and the output keys that do not change the series (directory, snapshot and checkpoint
 /// intervals, snapshot fields), which a restart may change.
@@ -499,7 +478,10 @@ fn read_local(domain: &Domain, path: &Path, case: &Case) -> Result<Restored, Che
         .chain(theirs.keys().filter(|k| !ours.contains_key(*k)))
     {
         let (a, b) = (ours.get(k), theirs.get(k));
-        if a != b {
+        // A key newer than the checkpoint matches when this case leaves it at its default.
+        let new_default = b.is_none()
+            && a.is_some_and(|v| crate::config::keys::default_literal(k) == Some(v.as_str()));
+        if a != b && !new_default {
             let show = |v: Option<&String>| v.cloned().unwrap_or_else(|| "(unset)".into());
             diff.push(format!("{k}: {} / {}", show(a), show(b)));
         }

@@ -10,6 +10,10 @@ use crate::particles::Kind;
 use crate::solver::stages::Timed;
 
 /// Restitution of the collision model and of the wall guard.
+/// The largest distance a particle may move in one step, in spacings: beyond it the step is too
+/// long for the particle's speed (the pairs it meets were not in its lists' reach).
+pub const MAX_COURANT: f64 = 0.5;
+
 const RESTITUTION: f64 = 0.2;
 
 impl Fluid<'_> {
@@ -106,7 +110,9 @@ impl Fluid<'_> {
 
     /// The checks of every owned fluid particle ([`Fluid::check_particle`]). Errors are agreed
     /// collectively, so no rank is left waiting in a collective; the first failing rank's diagnostic goes
-    /// to every rank. Collective.
+    /// to every rank. A hard fault (non-finite value, escape) wins over a Courant violation, which alone
+    /// is [`StepError::TooFast`]: the step, not the state, was wrong, and a smaller one may pass.
+    /// Collective.
     pub(super) fn check_particles(
         &self,
         domain: &Domain,
@@ -115,25 +121,38 @@ impl Fluid<'_> {
         step: u64,
         time: f64,
     ) -> Result<(), StepError> {
-        let fault = (0..self.p.n_owned)
-            .filter(|&i| self.p.kind[i] == Kind::Fluid)
-            .find_map(|i| self.check_particle(i, pose, dt, step, time));
-        match fault::agree_message(domain, fault.map(|e| e.to_string())) {
-            Some((rank, message)) => Err(StepError::Agreed { rank, message }),
+        let fluid = || (0..self.p.n_owned).filter(|&i| self.p.kind[i] == Kind::Fluid);
+        let hard = fluid().find_map(|i| self.check_particle(i, pose, step, time));
+        if let Some((rank, message)) = fault::agree_message(domain, hard.map(|e| e.to_string())) {
+            return Err(StepError::Agreed { rank, message });
+        }
+        let fast = fluid().find_map(|i| self.check_courant(i, dt, step, time));
+        match fault::agree_message(domain, fast.map(|e| e.to_string())) {
+            Some((rank, message)) => Err(StepError::TooFast { rank, message }),
             None => Ok(()),
         }
     }
 
-    /// A fluid particle's failure, if any: a non-finite position, velocity or pressure; a position past
-    /// the wall and dummy layers; a Courant number |u| dt / l0 above 0.5.
-    fn check_particle(
-        &self,
-        i: usize,
-        pose: &Pose,
-        dt: f64,
-        step: u64,
-        time: f64,
-    ) -> Option<StepError> {
+    /// The Courant check of fluid particle i: |u| dt / l0 above [`MAX_COURANT`].
+    fn check_courant(&self, i: usize, dt: f64, step: u64, time: f64) -> Option<StepError> {
+        let (pos, vel) = (self.p.pos[i], self.p.vel[i]);
+        let courant = vel.norm() * dt / self.params.l0;
+        (courant > MAX_COURANT).then(|| StepError::Courant {
+            id: self.p.id[i],
+            x: pos.x,
+            y: pos.y,
+            z: pos.z,
+            courant,
+            speed: vel.norm(),
+            dt,
+            step,
+            time,
+        })
+    }
+
+    /// A fluid particle's hard failure, if any: a non-finite position, velocity or pressure; a position
+    /// past the wall and dummy layers.
+    fn check_particle(&self, i: usize, pose: &Pose, step: u64, time: f64) -> Option<StepError> {
         let (pos, vel, id) = (self.p.pos[i], self.p.vel[i], self.p.id[i]);
         let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
         // The body position was last set from a finite world position (or at the start).
@@ -168,20 +187,6 @@ impl Fluid<'_> {
                 x: body.x,
                 y: body.y,
                 z: body.z,
-                step,
-                time,
-            });
-        }
-        let courant = vel.norm() * dt / self.params.l0;
-        if courant > 0.5 {
-            return Some(StepError::Courant {
-                id,
-                x: pos.x,
-                y: pos.y,
-                z: pos.z,
-                courant,
-                speed: vel.norm(),
-                dt,
                 step,
                 time,
             });

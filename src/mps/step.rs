@@ -201,6 +201,10 @@ pub enum StepError {
     /// A fault seen on one rank, its message broadcast so every rank reports the same.
     #[error("{message} (detected on rank {rank})")]
     Agreed { rank: usize, message: String },
+    /// A particle moved more than crate::mps::guards::MAX_COURANT spacings in the step (agreed like
+    /// `Agreed`): with the CFL policy the driver retries the step with a smaller dt.
+    #[error("{message} (detected on rank {rank})")]
+    TooFast { rank: usize, message: String },
     /// The global PPE size does not fit the 32-bit index the rows and PETSc use.
     #[error("the PPE has {count} unknowns, more than the {max} a 32-bit index can number")]
     TooManyUnknowns { count: u64, max: u64 },
@@ -383,6 +387,12 @@ impl<'p> Fluid<'p> {
                 self.p.pressure[i] = (rg * (level_world_y - self.p.pos[i].y)).max(0.0);
             }
         }
+    }
+
+    /// Puts back the owned particles of the state before a failed step (kept by
+    /// [`Particles::copy_owned_to`]); the next step rebuilds ghosts and lists from them.
+    pub fn restore_owned(&mut self, before: &Particles) {
+        before.copy_owned_to(&mut self.p);
     }
 
     pub fn ppe_pattern_reused(&self) -> u64 {

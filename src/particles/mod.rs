@@ -129,6 +129,27 @@ impl Particles {
     }
 
     /// Drops the ghosts, keeping the owned particles.
+    /// Copies the owned particles into `dst` (reusing its storage): the cheap pre-step copy that a
+    /// failed or retried step falls back on.
+    pub fn copy_owned_to(&self, dst: &mut Particles) {
+        let n = self.n_owned;
+        dst.dim = self.dim;
+        dst.l0 = self.l0;
+        dst.pos.clear();
+        dst.pos.extend_from_slice(&self.pos[..n]);
+        dst.vel.clear();
+        dst.vel.extend_from_slice(&self.vel[..n]);
+        dst.body.clear();
+        dst.body.extend_from_slice(&self.body[..n]);
+        dst.pressure.clear();
+        dst.pressure.extend_from_slice(&self.pressure[..n]);
+        dst.kind.clear();
+        dst.kind.extend_from_slice(&self.kind[..n]);
+        dst.id.clear();
+        dst.id.extend_from_slice(&self.id[..n]);
+        dst.n_owned = n;
+    }
+
     pub fn truncate_ghosts(&mut self) {
         let n = self.n_owned;
         self.pos.truncate(n);

@@ -1,8 +1,13 @@
-//! Cell-linked-list neighbour search, O(N), rebuilt every step.
+//! Cell-linked-list neighbour search, O(N).
 //!
 //! Lists are built with radius `re_max + skin`; operators test the distance again at the positions they
 //! are evaluated at, so the same lists serve the viscous term at r^n and the PPE at r* as long as no
 //! particle moved more than skin/2 in between (checked by the step).
+//!
+//! Each list is put in the order of its neighbours' global ids ([`NeighborList::build_in_key_order`]), so every
+//! sum over neighbours adds its terms in an order that does not depend on where the particles were when
+//! the list was built, nor on their storage order: a list kept over several steps and one built afresh
+//! give the same round-off.
 
 use crate::base::geometry::Vec3;
 
@@ -17,6 +22,8 @@ pub struct NeighborList {
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     sorted: Vec<u32>,
+    by_key: Vec<u32>,
+    rank: Vec<u32>,
 }
 
 /// A uniform grid over a bounding box.
@@ -75,7 +82,8 @@ impl Grid {
 
 impl NeighborList {
     /// Builds lists for the particles with `owner(i)` true, over candidates with `candidate(i)` true,
-    /// within `radius`. `pos` holds every local particle (owned and ghosts).
+    /// within `radius`. `pos` holds every local particle (owned and ghosts). A list holds its neighbours
+    /// in the order of the cell scan.
     pub fn build(
         &mut self,
         pos: &[Vec3],
@@ -83,6 +91,35 @@ impl NeighborList {
         owner: impl Fn(usize) -> bool,
         radius: f64,
         dim: usize,
+    ) {
+        self.build_ordered(pos, candidate, owner, radius, dim, None);
+    }
+
+    /// [`NeighborList::build`], each list in increasing `key` of its neighbours (`key[j]`: one distinct
+    /// value per local particle, the global ids).
+    ///
+    /// # Panics
+    /// If `key` is shorter than `pos`.
+    pub fn build_in_key_order(
+        &mut self,
+        pos: &[Vec3],
+        candidate: impl Fn(usize) -> bool,
+        owner: impl Fn(usize) -> bool,
+        radius: f64,
+        dim: usize,
+        key: &[u64],
+    ) {
+        self.build_ordered(pos, candidate, owner, radius, dim, Some(key));
+    }
+
+    fn build_ordered(
+        &mut self,
+        pos: &[Vec3],
+        candidate: impl Fn(usize) -> bool,
+        owner: impl Fn(usize) -> bool,
+        radius: f64,
+        dim: usize,
+        key: Option<&[u64]>,
     ) {
         self.radius = radius;
         let n = pos.len();
@@ -117,6 +154,23 @@ impl NeighborList {
                 }
             }
         }
+        // With a key, a list is filled with its neighbours' ranks in key order (u32, cheaper to sort than
+        // the keys), sorted while it is still in cache, and mapped back to indices.
+        let (mut by_key, mut rank) = (
+            std::mem::take(&mut self.by_key),
+            std::mem::take(&mut self.rank),
+        );
+        by_key.clear();
+        rank.clear();
+        if let Some(key) = key {
+            by_key.extend(0..n as u32);
+            by_key.sort_unstable_by_key(|&j| key[j as usize]);
+            rank.resize(n, 0);
+            for (r, &j) in by_key.iter().enumerate() {
+                rank[j as usize] = r as u32;
+            }
+        }
+        let ordered = key.is_some();
         let r2 = radius * radius;
         self.start.clear();
         self.start.reserve(n + 1);
@@ -126,6 +180,7 @@ impl NeighborList {
         let (zr, yr) = (if dim == 3 { reach } else { 0 }, reach);
         for i in 0..n {
             if owner(i) {
+                let first = self.idx.len();
                 let pi = pos[i];
                 let c = grid.coords(&pi);
                 for dz in -zr..=zr {
@@ -147,14 +202,22 @@ impl NeighborList {
                         );
                         for &j in &self.sorted[s..e] {
                             if j as usize != i && (pos[j as usize] - pi).norm_squared() < r2 {
-                                self.idx.push(j);
+                                self.idx.push(if ordered { rank[j as usize] } else { j });
                             }
                         }
+                    }
+                }
+                if ordered {
+                    let list = &mut self.idx[first..];
+                    list.sort_unstable();
+                    for j in list.iter_mut() {
+                        *j = by_key[*j as usize];
                     }
                 }
             }
             self.start.push(self.idx.len() as u32);
         }
+        (self.by_key, self.rank) = (by_key, rank);
     }
 
     #[inline]
@@ -213,6 +276,33 @@ mod tests {
                 };
                 assert_eq!(got, want, "particle {i}, dim {dim}");
             }
+        }
+    }
+
+    /// With `build_in_key_order` every list holds the same neighbours in increasing key, whatever the storage
+    /// order: the same points stored in reverse give the same key sequence per particle.
+    #[test]
+    fn lists_follow_the_key_order() {
+        let l0 = 0.01;
+        let pos: Vec<Vec3> = (0..400)
+            .map(|k| Vec3::new((k % 20) as f64 * l0, (k / 20) as f64 * l0, 0.0))
+            .collect();
+        // Distinct keys in an order unrelated to the lattice.
+        let key: Vec<u64> = (0..pos.len() as u64).map(|k| (k * 7919) % 4001).collect();
+        let rev_pos: Vec<Vec3> = pos.iter().rev().copied().collect();
+        let rev_key: Vec<u64> = key.iter().rev().copied().collect();
+        let (mut a, mut b) = (NeighborList::default(), NeighborList::default());
+        a.build_in_key_order(&pos, |_| true, |_| true, 3.1 * l0, 2, &key);
+        b.build_in_key_order(&rev_pos, |_| true, |_| true, 3.1 * l0, 2, &rev_key);
+        for i in 0..pos.len() {
+            let ka: Vec<u64> = a.of(i).iter().map(|&j| key[j as usize]).collect();
+            let kb: Vec<u64> = b
+                .of(pos.len() - 1 - i)
+                .iter()
+                .map(|&j| rev_key[j as usize])
+                .collect();
+            assert!(ka.windows(2).all(|w| w[0] < w[1]), "particle {i}: {ka:?}");
+            assert_eq!(ka, kb, "particle {i}");
         }
     }
 }

@@ -440,12 +440,13 @@ impl<'p> Fluid<'p> {
         let cell = re_max + self.params.skin;
         self.mark_scene(cell);
         let (scene, kind, n_owned) = (&self.in_scene, &self.p.kind, self.p.n_owned);
-        self.nbrs.build(
+        self.nbrs.build_in_key_order(
             &self.p.pos,
             |i| scene[i],
             |i| i < n_owned && scene[i] && kind[i] != Kind::Dummy,
             cell,
             self.params.dim,
+            &self.p.id,
         );
         t.stop()
     }

@@ -69,8 +69,9 @@ impl Fluid<'_> {
     /// Moment about the roll axis of the fluid's pressure on the wetted inner walls (docs/method.md "Fluid moment"):
     /// Q = sum_faces (s - c) x (-P(s) dA n), over the wall particles of the first layer, with s the point of
     /// the inner wall surface facing the particle, n the inward normal, dA = l0^(D-1) (times the breadth in
-    /// 2D) and P(s) interpolated from the fluid with the hydrostatic correction. Evaluated at r*, where
-    /// the pressure was solved.
+    /// 2D) and P(s) interpolated from the fluid with the hydrostatic correction, over every fluid particle
+    /// within the Laplacian radius of s (the first-layer walls' own fluid lists, which reach l0/2 further
+    /// than the others). Evaluated at r*, where the pressure was solved.
     pub(super) fn wall_moment(&self, pose: &Pose) -> f64 {
         let l0 = self.params.l0;
         let area = if self.params.dim == 3 {
@@ -88,7 +89,7 @@ impl Fluid<'_> {
                 continue;
             };
             let s = pose.to_world(&(self.p.body[i] + n_body * (0.5 * l0)));
-            let Some(p) = self.fluid_pressure_at(i, &s) else {
+            let Some(p) = self.fluid_pressure_at(self.face_nbrs.of(i), &s) else {
                 continue;
             };
             let f = pose.vector_to_world(&n_body) * (-p * area);
@@ -112,7 +113,7 @@ impl Fluid<'_> {
                     None
                 };
                 self.p.pressure[i] = mirrored
-                    .or_else(|| self.fluid_pressure_at(i, &at))
+                    .or_else(|| self.fluid_pressure_at(self.nbrs.of(i), &at))
                     .unwrap_or(0.0);
             }
         }
@@ -125,7 +126,9 @@ impl Fluid<'_> {
     /// so a wall column takes the pressure of the fluid at its own depth, row by row, and the end-wall
     /// particles beside the contact line see the fluid's own near-surface profile. None when no fluid
     /// of w's list lies within 1.5 l0 of r_m (the deeper layers, whose mirror points lie beyond the list:
-    /// they keep the plain extrapolation).
+    /// they keep the plain extrapolation). Only fluid within the Laplacian radius of w counts: w's list
+    /// holds every pair within that radius, and beyond it some pairs or others depending on where the
+    /// particles were when it was built, so without the test the sum would depend on when that was.
     fn mirror_pressure(&self, i: usize) -> Option<f64> {
         let pose = self.pose?;
         let mut mirror = self.p.body[i];
@@ -136,11 +139,12 @@ impl Fluid<'_> {
         let rm = pose.to_world(&mirror);
         let radius = 1.5 * self.params.l0;
         let rg = self.params.density * self.params.gravity;
-        let yw = self.p.pos[i].y;
+        let (pw, re2) = (self.p.pos[i], self.lap.re * self.lap.re);
+        let yw = pw.y;
         let (mut num, mut den) = (0.0, 0.0);
         for &j in self.nbrs.of(i) {
             let j = j as usize;
-            if self.p.kind[j] != Kind::Fluid {
+            if self.p.kind[j] != Kind::Fluid || (self.p.pos[j] - pw).norm_squared() >= re2 {
                 continue;
             }
             let w = kernel((self.p.pos[j] - rm).norm(), radius);
@@ -150,12 +154,13 @@ impl Fluid<'_> {
         (den > 0.0).then(|| (num / den).max(0.0))
     }
 
-    /// Pressure at point `at` near particle i, from i's fluid neighbours with the hydrostatic correction:
+    /// Pressure at point `at` from the fluid among `js` with the hydrostatic correction:
     /// sum_j W(|r_j - at|) (P_j + rho g (y_j - y_at)) / sum_j W, clamped at zero; None without fluid nearby.
-    fn fluid_pressure_at(&self, i: usize, at: &Vec3) -> Option<f64> {
+    /// `js` must hold every fluid particle within the Laplacian radius of `at`.
+    fn fluid_pressure_at(&self, js: &[u32], at: &Vec3) -> Option<f64> {
         let rg = self.params.density * self.params.gravity;
         let (mut num, mut den) = (0.0, 0.0);
-        for &j in self.nbrs.of(i) {
+        for &j in js {
             let j = j as usize;
             if self.p.kind[j] != Kind::Fluid {
                 continue;

@@ -279,6 +279,9 @@ pub struct Fluid<'p> {
     /// what it saves: -mps_no_scene_skip).
     pub skip_far_walls: bool,
     pub(super) nbrs: NeighborList,
+    /// Fluid neighbours of the owned first-layer wall particles within re_lap + l0/2 + skin: the wall
+    /// moment interpolates the pressure l0/2 from them, on the wall surface.
+    pub(super) face_nbrs: NeighborList,
     /// Pairs within the number-density radius at r*, with their kernel weights.
     pub(super) near: WeightedList,
     pub(super) sys: PpeSystem,
@@ -329,6 +332,7 @@ impl<'p> Fluid<'p> {
             reorder_every: 0,
             skip_far_walls: true,
             nbrs: NeighborList::default(),
+            face_nbrs: NeighborList::default(),
             near: WeightedList::default(),
             sys: PpeSystem::default(),
             solution: Vec::new(),
@@ -434,6 +438,9 @@ impl<'p> Fluid<'p> {
         );
     }
 
+    /// The scene and the neighbour lists at the current positions (owned and ghosts), with radius
+    /// re_max + skin, and the first-layer walls' fluid lists, each list in the order of the neighbours'
+    /// ids. Returns the seconds it took.
     pub(super) fn build_lists(&mut self) -> f64 {
         let t = Timed::start(&self.stages, |s| s.neighbours);
         let re_max = self.nd.re.max(self.lap.re);
@@ -445,6 +452,20 @@ impl<'p> Fluid<'p> {
             |i| scene[i],
             |i| i < n_owned && scene[i] && kind[i] != Kind::Dummy,
             cell,
+            self.params.dim,
+            &self.p.id,
+        );
+        let (l0, tank, body) = (self.params.l0, &self.tank, &self.p.body);
+        self.face_nbrs.build_in_key_order(
+            &self.p.pos,
+            |j| kind[j] == Kind::Fluid,
+            |i| {
+                i < n_owned
+                    && scene[i]
+                    && kind[i] == Kind::Wall
+                    && tank.face_normal(&body[i], l0).is_some()
+            },
+            self.lap.re + 0.5 * l0 + self.params.skin,
             self.params.dim,
             &self.p.id,
         );

@@ -2,8 +2,8 @@
 //!
 //! Builds the same deterministic 2D particle set on every rank, then checks that distribute, migrate
 //! and rebalance conserve the id set and put every particle on its owner, that the ghost layer holds
-//! exactly the neighbours a global brute-force search finds, that ghost value updates deliver the
-//! owners' values, and that errors are reported on every rank without hanging. Exits non-zero on any
+//! exactly the neighbours a global brute-force search finds, that ghost value updates and ghost
+//! refreshes deliver the owners' values, and that errors are reported on every rank without hanging. Exits non-zero on any
 //! failure.
 
 use mpi::datatype::PartitionMut;
@@ -229,6 +229,43 @@ fn check_ghosts(d: &mut Domain, p: &mut Particles, stage: &str, c: &mut Checker)
             format!("{stage}: a too-short field was accepted")
         });
     }
+
+    // A refresh of the same ghost set brings every ghost's position, velocity, body position and
+    // pressure to its owner's new values (on a copy, so `p` keeps the values checked above).
+    let mut q = p.clone();
+    let moved = |id: u64| Vec3::new(unit(id, 11), unit(id, 12), 0.0) * (0.1 * L0);
+    for i in 0..n {
+        q.pos[i] += moved(q.id[i]);
+        q.body[i] = q.pos[i] - Vec3::new(0.0, L0, 0.0);
+        q.vel[i] = moved(q.id[i]) * 3.0;
+        q.pressure[i] = q.id[i] as f64 * 3.0;
+    }
+    match d.refresh_ghosts(&mut q) {
+        Ok(()) => {
+            let wrong = (n..q.len())
+                .filter(|&i| {
+                    let id = q.id[i];
+                    q.pos[i] != p.pos[i] + moved(id)
+                        || q.body[i] != q.pos[i] - Vec3::new(0.0, L0, 0.0)
+                        || q.vel[i] != moved(id) * 3.0
+                        || q.pressure[i] != id as f64 * 3.0
+                        || q.kind[i] != p.kind[i]
+                })
+                .count();
+            c.check(wrong == 0, || {
+                format!("{stage}: {wrong} refreshed ghosts differ from their owners")
+            });
+        }
+        Err(e) => c.check(false, || format!("{stage}: refresh_ghosts: {e}")),
+    }
+    // Without its ghosts the particle set no longer matches the ghost set: every rank fails if any
+    // rank had ghosts.
+    q.truncate_ghosts();
+    let r = d.refresh_ghosts(&mut q);
+    let had_ghosts = d.any(p.len() > n);
+    c.check(r.is_err() == had_ghosts, || {
+        format!("{stage}: refresh_ghosts of a particle set without its ghosts gave {r:?}")
+    });
 }
 
 fn weights(p: &Particles) -> Vec<f64> {

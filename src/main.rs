@@ -262,7 +262,7 @@ fn dispatch(
                     s.out_dir.display()
                 );
                 println!(
-                    "per step: {:.3} ms total; neighbours {:.3} ms, PPE assembly {:.3} ms, AMG setup {:.3} ms, solve {:.3} ms ({:.1} its), halo {:.3} ms; matrix pattern reused in {:.0}% of steps",
+                    "per step: {:.3} ms total; neighbours {:.3} ms, PPE assembly {:.3} ms, AMG setup {:.3} ms, solve {:.3} ms ({:.1} its), halo {:.3} ms; matrix pattern reused in {:.0}% of steps; neighbour lists built {} times",
                     1e3 * s.mean_step_s,
                     1e3 * s.mean_neighbors_s,
                     1e3 * s.mean_assembly_s,
@@ -270,7 +270,8 @@ fn dispatch(
                     1e3 * s.mean_solve_s,
                     s.mean_iterations,
                     1e3 * s.mean_halo_s,
-                    100.0 * s.pattern_reused as f64 / s.steps.max(1) as f64
+                    100.0 * s.pattern_reused as f64 / s.steps.max(1) as f64,
+                    s.list_builds
                 );
             }
             if root && c.output.surge_front && s.n_fluid > 0 {

@@ -61,6 +61,10 @@ fn invalid_cases_are_rejected_with_file_key_and_reason() {
             &["dt_policy", "unknown variant"],
         ),
         (
+            "numerics.list_rebuild=\"sometimes\"",
+            &["list_rebuild", "unknown variant"],
+        ),
+        (
             "numerics.unknown_knob=1",
             &["unknown key", "unknown_knob", "expected one of"],
         ),

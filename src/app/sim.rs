@@ -22,6 +22,7 @@ use crate::io::progress::{self, Progress};
 use crate::io::{self, IoError, RunStatus, SeriesWriter, SnapshotData, XdmfEntry};
 use crate::mps::fault::{self, FaultKind, Injection};
 use crate::mps::step::{Fluid, FluidParams, StepError, StepReport};
+use crate::mps::verlet::ListReference;
 use crate::parallel::balance::{BalanceError, Balancer};
 use crate::parallel::domain::Domain;
 use crate::particles::{build_lattice, BoundaryLayers, Kind, Particles};
@@ -94,7 +95,7 @@ pub type Column = (&'static str, fn(&Row) -> f64);
 
 /// The series columns, in file order; docs/output.md documents each one. The header and every row are
 /// taken from this one table.
-pub const COLUMNS: [Column; 34] = [
+pub const COLUMNS: [Column; 35] = [
     ("t", |r| r.t),
     ("dt", |r| r.dt),
     ("ppe_iterations", |r| r.report.ppe.iterations as f64),
@@ -127,6 +128,9 @@ pub const COLUMNS: [Column; 34] = [
     ("n_wall_guard", |r| r.report.wall_guard as f64),
     ("rebalances", |r| r.rebalances as f64),
     ("migrated", |r| r.report.migrated as f64),
+    ("rebuilt_lists", |r| {
+        f64::from(u8::from(r.report.rebuilt_lists))
+    }),
     ("ghost_ratio", |r| r.report.ghost_ratio),
     ("ppe_mallocs", |r| r.report.ppe.mallocs),
 ];
@@ -175,6 +179,8 @@ pub struct RunSummary {
     pub checkpoint: Option<PathBuf>,
     /// Steps whose PPE matrix refilled the previous one (same sparsity on every rank).
     pub pattern_reused: u64,
+    /// Builds of the neighbour lists (in full at a step's start, or alone mid-step) in this run.
+    pub list_builds: u64,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -382,7 +388,7 @@ fn make_fluid<'p>(
     domain: &mut Domain,
     case: &Case,
     pose: &Pose,
-    restored: Option<Particles>,
+    restored: Option<(Particles, Option<ListReference>)>,
     (stages, inject): (Stages, Option<Injection>),
 ) -> Result<Option<Fluid<'p>>, SimError> {
     if !case.has_fluid() {
@@ -392,12 +398,16 @@ fn make_fluid<'p>(
     let dim = case.dimension();
     let fresh = restored.is_none();
     let mut f = match restored {
-        Some(particles) => {
+        Some((particles, lists)) => {
             let n = &case.numerics;
             let re_max = n.re_laplacian.max(n.re_number_density);
             let layers = BoundaryLayers::for_radii(n.re_number_density, re_max);
             let ppe = PpeSolver::new(petsc, domain.comm(), &case.solver, dim)?;
-            Fluid::new(params, case, particles, layers, ppe)
+            let mut f = Fluid::new(params, case, particles, layers, ppe);
+            if let Some(l) = lists {
+                f.resume_lists(l);
+            }
+            f
         }
         None => {
             let (mut particles, layers) = build_lattice(case, pose);
@@ -475,7 +485,11 @@ impl<'a> Run<'a> {
             Some(path) => {
                 let r = checkpoint::read(&domain, path, case)?;
                 resume(&mut domain, &mut motion, &mut balancer, &r)?;
-                (Clock::restored(r.state), Some(r.particles), r.series)
+                (
+                    Clock::restored(r.state),
+                    Some((r.particles, r.lists)),
+                    r.series,
+                )
             }
             None => (Clock::start(case), None, None),
         };
@@ -787,6 +801,7 @@ impl<'a> Run<'a> {
             self.case,
             state,
             self.fluid.as_ref().map(|f| &f.p),
+            self.fluid.as_ref().and_then(|f| f.list_reference()),
             series,
             rows,
         )?;
@@ -851,6 +866,10 @@ impl<'a> Run<'a> {
             interrupted: ending == Ending::Signal,
             checkpoint: self.last_checkpoint.map(|_| self.ck_path()),
             pattern_reused: self.fluid.as_ref().map_or(0, |f| f.ppe_pattern_reused()),
+            list_builds: self
+                .fluid
+                .as_ref()
+                .map_or(0, |f| f.verlet.full_rebuilds + f.verlet.list_rebuilds),
         }
     }
 
@@ -862,6 +881,7 @@ impl<'a> Run<'a> {
         let mut good = std::mem::take(&mut self.last_good);
         if let Some(f) = self.fluid.as_mut() {
             f.p = std::mem::take(&mut good.particles);
+            f.invalidate_lists();
         }
         good.state.xdmf = self.clock.xdmf.clone();
         let ck_path = self.ck_path();

@@ -251,6 +251,10 @@ pub struct NumericsSpec {
     /// l_DS / l0 of the dynamic stabilisation.
     #[serde(default = "default_ds_alpha")]
     pub ds_alpha: f64,
+    /// When the neighbour lists and the ghost layer are rebuilt: "skin" (kept while no particle can
+    /// have moved half the Verlet skin) or "every_step" (to compare against).
+    #[serde(default)]
+    pub list_rebuild: ListRebuild,
     /// Simulated end time, s.
     pub end_time: f64,
 }
@@ -305,6 +309,16 @@ pub enum CollisionModel {
     Inelastic,
     /// Tsuruta et al. (2013): a pairwise, momentum-conserving repulsion below ds_alpha l0.
     DynamicStabilization,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ListRebuild {
+    /// Rebuild when a particle may have moved half the skin since the last build (crate::mps::verlet).
+    #[default]
+    Skin,
+    /// Rebuild at the start of every step.
+    EveryStep,
 }
 
 fn default_shifting_a() -> f64 {

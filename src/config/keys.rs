@@ -103,6 +103,7 @@ pub const KEYS: &[Key] = &[
     k("numerics.shifting_floor", "", T("0.001"), "lind: A_floor, the velocity-independent part of D"),
     k("numerics.collision_model", "", T("\"inelastic\""), "`\"inelastic\"` (collisions at collision_distance) or `\"dynamic_stabilization\"` (Tsuruta et al. 2013, pairs closer than ds_alpha l0)"),
     k("numerics.ds_alpha", "l0", T("0.8"), "dynamic_stabilization: l_DS, the spacing it restores"),
+    k("numerics.list_rebuild", "", T("\"skin\""), "`\"skin\"`: neighbour lists and ghosts kept over steps until a particle may have moved half the skin (0.2 l0); `\"every_step\"`: rebuilt every step (to compare against)"),
     k("numerics.end_time", "s", R, "simulated end time"),
     k("output.directory", "path", R, "output directory, relative to the working directory (`--out` wins)"),
     k("output.snapshot_interval", "s", T("0.0"), "simulated time between particle snapshots (0: none)"),

@@ -5,9 +5,12 @@
 //! initial guess), kind and id, in rank order with the per-rank counts, the slab bounds; the time, step,
 //! last fluid moment and the roll ODE state (phi, phi', the integrator's own time); the next snapshot
 //! and checkpoint times, the snapshot index (XDMF entries) and the series rows so far; and the case's
-//! physics keys as TOML, so a restart with a different case is refused. The CFL time step and every
-//! other per-step array (neighbour lists, number density, free surface, ghosts) are recomputed from
-//! these at the start of a step, so a restart at the same number of ranks continues bit for bit.
+//! physics keys as TOML, so a restart with a different case is refused. The neighbour lists and ghosts
+//! are kept over steps (crate::mps::verlet): the checkpoint holds every owned particle's world and body
+//! positions at their last build (`list_position`, `list_body`, absent when the next step rebuilds
+//! anyway), from which a restart rebuilds the same ones. The CFL time step and every other per-step
+//! array (number density, free surface) are recomputed at the start of a step, so a restart at the same
+//! number of ranks continues bit for bit.
 //!
 //! Rank 0 gathers the particles and writes the file serially to `checkpoint.h5.tmp`, writes the
 //! attribute `complete = 1` last, and renames it; the outcome is agreed by all ranks. That costs rank 0
@@ -19,6 +22,7 @@ use crate::base::geometry::Vec3;
 use crate::config::case::Case;
 use crate::io::snapshot::agree;
 use crate::io::{IoError, XdmfEntry};
+use crate::mps::verlet::ListReference;
 use crate::parallel::domain::Domain;
 use crate::particles::{Kind, Particles};
 use crate::tank::motion::Motion;
@@ -62,6 +66,9 @@ pub struct Restored {
     pub series: Option<(Vec<String>, Vec<Vec<f64>>)>,
     /// The slab bounds, when the checkpoint was written on as many ranks as read it.
     pub bounds: Option<Vec<f64>>,
+    /// This rank's particles' positions at the last build of the lists, when the checkpoint holds them
+    /// and was written on as many ranks.
+    pub lists: Option<ListReference>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -173,8 +180,9 @@ fn parse_keys(text: &str) -> BTreeMap<String, String> {
 }
 
 /// Writes the checkpoint collectively (see the module notes). `particles` holds this rank's owned
-/// particles in `0..n_owned`; `series` (rank 0) the series columns, of which the first `series_rows`
-/// rows are kept.
+/// particles in `0..n_owned`; `lists` their positions at the last build of the lists (written only when
+/// every rank has them); `series` (rank 0) the series columns, of which the first `series_rows` rows are
+/// kept.
 #[allow(clippy::too_many_arguments)]
 pub fn write(
     domain: &Domain,
@@ -182,12 +190,24 @@ pub fn write(
     case: &Case,
     state: &RunState,
     particles: Option<&Particles>,
+    lists: Option<&ListReference>,
     series: Option<(&[String], &[Vec<f64>])>,
     series_rows: usize,
 ) -> Result<(), IoError> {
     let comm = domain.comm();
     let n = particles.map_or(0, |p| p.n_owned);
-    let mut reals = Vec::with_capacity(10 * n);
+    let lists = lists.filter(|l| l.pos.len() == n && l.body.len() == n);
+    let lists = if domain.any(lists.is_none()) {
+        None
+    } else {
+        lists
+    };
+    let per = if lists.is_some() {
+        REALS_WITH_LISTS
+    } else {
+        REALS
+    };
+    let mut reals = Vec::with_capacity(per * n);
     let mut ids = Vec::with_capacity(n);
     let mut kinds = Vec::with_capacity(n);
     if let Some(p) = particles {
@@ -196,6 +216,11 @@ pub fn write(
                 reals.extend_from_slice(&[v.x, v.y, v.z]);
             }
             reals.push(p.pressure[i]);
+            if let Some(l) = lists {
+                for v in [l.pos[i], l.body[i]] {
+                    reals.extend_from_slice(&[v.x, v.y, v.z]);
+                }
+            }
             ids.push(p.id[i]);
             kinds.push(p.kind[i] as u8);
         }
@@ -220,7 +245,7 @@ pub fn write(
             }
             (c, d)
         };
-        let (cr, dr) = gather(10);
+        let (cr, dr) = gather(per as i32);
         let mut all_reals = vec![0.0f64; (cr.iter().sum::<i32>()) as usize];
         root.gather_varcount_into_root(
             &reals[..],
@@ -265,6 +290,7 @@ pub fn write(
             counts: &counts,
             bounds: domain.bounds(),
             reals: &all_reals,
+            per,
             ids: &all_ids,
             kinds: &all_kinds,
             series,
@@ -281,13 +307,20 @@ pub fn write(
     agree(comm, path, "checkpoint write", local)
 }
 
+/// Reals per particle in the gather: position, velocity, body position, pressure.
+const REALS: usize = 10;
+/// The same and the lists' reference position and body position.
+const REALS_WITH_LISTS: usize = 16;
+
 struct Contents<'a> {
     case: &'a Case,
     state: &'a RunState,
     counts: &'a [u64],
     bounds: &'a [f64],
-    /// 10 per particle: position, velocity, body position (3 each), pressure.
+    /// `per` per particle: position, velocity, body position (3 each), pressure; with the lists' reference
+    /// ([`REALS_WITH_LISTS`]) then its position and body position.
     reals: &'a [f64],
+    per: usize,
     ids: &'a [u64],
     kinds: &'a [u8],
     series: Option<(&'a [String], &'a [Vec<f64>])>,
@@ -384,13 +417,23 @@ fn write_tmp(tmp: &Path, c: &Contents) -> Result<(), IoError> {
             Vec::with_capacity(3 * n),
             Vec::with_capacity(n),
         );
-        for r in c.reals.chunks(10) {
+        let with_lists = c.per == REALS_WITH_LISTS;
+        let (mut list_pos, mut list_body) = (Vec::new(), Vec::new());
+        for r in c.reals.chunks(c.per) {
             pos.extend_from_slice(&r[0..3]);
             vel.extend_from_slice(&r[3..6]);
             body.extend_from_slice(&r[6..9]);
             pressure.push(r[9]);
+            if with_lists {
+                list_pos.extend_from_slice(&r[10..13]);
+                list_body.extend_from_slice(&r[13..16]);
+            }
         }
-        for (name, v) in [("position", &pos), ("velocity", &vel), ("body", &body)] {
+        let mut vectors = vec![("position", &pos), ("velocity", &vel), ("body", &body)];
+        if with_lists {
+            vectors.extend([("list_position", &list_pos), ("list_body", &list_body)]);
+        }
+        for (name, v) in vectors {
             file.new_dataset::<f64>()
                 .shape([n, 3])
                 .create(name)
@@ -575,6 +618,7 @@ fn read_local(domain: &Domain, path: &Path, case: &Case) -> Result<Restored, Che
         )));
     }
     let total: u64 = counts.iter().sum();
+    let mut lists = None;
     let mut p = Particles {
         dim,
         l0: case.numerics.l0,
@@ -601,7 +645,7 @@ fn read_local(domain: &Domain, path: &Path, case: &Case) -> Result<Restored, Che
             0..n
         };
         let v3 = |a: &[f64], i: usize| Vec3::new(a[3 * i], a[3 * i + 1], a[3 * i + 2]);
-        for i in range {
+        for i in range.clone() {
             let kind = match kinds[i] {
                 0 => Kind::Fluid,
                 1 => Kind::Wall,
@@ -616,6 +660,16 @@ fn read_local(domain: &Domain, path: &Path, case: &Case) -> Result<Restored, Che
         p.n_owned = p.len();
         if !same_np {
             domain.distribute(&mut p);
+        }
+        if same_np && file.dataset("list_position").is_ok() {
+            let (lp, lb) = (read_f64("list_position")?, read_f64("list_body")?);
+            if lp.len() != 3 * n || lb.len() != 3 * n {
+                return Err(invalid("list datasets of inconsistent lengths".into()));
+            }
+            lists = Some(ListReference {
+                pos: range.clone().map(|i| v3(&lp, i)).collect(),
+                body: range.clone().map(|i| v3(&lb, i)).collect(),
+            });
         }
     }
 
@@ -653,5 +707,6 @@ fn read_local(domain: &Domain, path: &Path, case: &Case) -> Result<Restored, Che
         particles: p,
         series,
         bounds: same_np.then_some(bounds),
+        lists,
     })
 }

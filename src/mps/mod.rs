@@ -16,6 +16,8 @@
 //! - `diagnostics.rs`: the global reductions of the step's report.
 //! - `operators.rs`: the kernel, the lattice constants, the gradient, Laplacian and divergence.
 //! - `neighbors.rs`: cell-linked-list neighbour search and the weighted pair lists.
+//! - `verlet.rs`: when the lists, ghosts and ownership are rebuilt (a Verlet skin), and the ghost
+//!   refresh of the steps in between.
 //! - `fault.rs`: the collapse criterion, collective location of a failing particle, and the test-only
 //!   fault-injection hooks.
 pub mod corrector;
@@ -30,3 +32,4 @@ pub mod shifting;
 pub mod stabilization;
 pub mod step;
 pub mod surface;
+pub mod verlet;

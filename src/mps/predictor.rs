@@ -62,8 +62,8 @@ impl Fluid<'_> {
     }
 
     /// r*_i = r^n_i + dt u*_i for the owned fluid; boundary particles to the new pose, r = c + R(phi)
-    /// r_body with v = phi' e_axis x (r - c) (docs/method.md, "Walls"). Then the ghosts at r*, and
-    /// new lists if a particle moved more than half the skin.
+    /// r_body with v = phi' e_axis x (r - c) (docs/method.md, "Walls"). Then the ghosts at r*, and the
+    /// lists checked there ([`Fluid::check_lists`]).
     pub(super) fn advance_to_rstar(
         &mut self,
         domain: &mut Domain,
@@ -73,17 +73,13 @@ impl Fluid<'_> {
     ) -> Result<(), StepError> {
         let t_ops = Timed::start(&self.stages, |s| s.operators);
         let (n_local, n_owned) = (self.p.len(), self.p.n_owned);
-        let mut max_disp2: f64 = 0.0;
         for i in 0..n_local {
             if self.p.kind[i].is_boundary() {
                 let w = pose_new.to_world(&self.p.body[i]);
-                max_disp2 = max_disp2.max((w - self.p.pos[i]).norm_squared());
                 self.p.pos[i] = w;
                 self.p.vel[i] = pose_new.rigid_velocity(&w);
             } else if i < n_owned {
-                let dx = self.ustar[i] * dt;
-                max_disp2 = max_disp2.max(dx.norm_squared());
-                self.p.pos[i] += dx;
+                self.p.pos[i] += self.ustar[i] * dt;
                 self.p.vel[i] = self.ustar[i];
             }
         }
@@ -91,12 +87,8 @@ impl Fluid<'_> {
         let t = Timed::start(&self.stages, |s| s.halo);
         domain.update_ghosts_vec3(&mut self.p.pos, n_owned)?;
         domain.update_ghosts_vec3(&mut self.p.vel, n_owned)?;
-        let max_disp = domain.max_f64(max_disp2.sqrt());
         report.halo_s += t.stop();
-        if max_disp > 0.5 * self.params.skin {
-            report.neighbors_s += self.build_lists();
-            report.rebuilt_lists = true;
-        }
+        self.check_lists(domain, pose_new, report);
         Ok(())
     }
 }

@@ -126,7 +126,8 @@ pub fn lind_shift_of(f: &ShiftFields, c: &ShiftConstants, i: usize, js: &[u32]) 
 
 impl Fluid<'_> {
     /// The shift of the module doc on every owned fluid particle, when `shifting_model = "lind"`. The
-    /// ghosts' positions, velocities, surface flags and asymmetry are brought to r^(n+1) first.
+    /// ghosts' positions, velocities, surface flags and asymmetry are brought to r^(n+1) first, and the
+    /// lists checked there ([`Fluid::check_lists`]).
     /// Collective.
     pub(super) fn lind_shift(
         &mut self,
@@ -145,6 +146,9 @@ impl Fluid<'_> {
         let mut flags: Vec<u8> = self.surface.iter().map(|&s| u8::from(s)).collect();
         domain.update_ghosts_u8(&mut flags, n_owned)?;
         report.halo_s += t.stop();
+        if let Some(pose) = self.pose {
+            self.check_lists(domain, &pose, report);
+        }
         let t_ops = Timed::start(&self.stages, |s| s.operators);
         for (s, &b) in self.surface.iter_mut().zip(&flags).skip(n_owned) {
             *s = b != 0;

@@ -66,7 +66,8 @@ pub fn ds_velocity_change(
 
 impl Fluid<'_> {
     /// The dynamic stabilisation of the module doc on every owned fluid particle, in place of the
-    /// collisions (`collision_model = "dynamic_stabilization"`): the ghosts at r^(n+1) first. Collective.
+    /// collisions (`collision_model = "dynamic_stabilization"`): the ghosts at r^(n+1) first, and the lists
+    /// checked there ([`Fluid::check_lists`]). Collective.
     pub(super) fn dynamic_stabilization(
         &mut self,
         domain: &Domain,
@@ -80,6 +81,9 @@ impl Fluid<'_> {
         let t = Timed::start(&self.stages, |s| s.halo);
         domain.update_ghosts_vec3(&mut self.p.pos, n_owned)?;
         report.halo_s += t.stop();
+        if let Some(pose) = self.pose {
+            self.check_lists(domain, &pose, report);
+        }
         let t_ops = Timed::start(&self.stages, |s| s.operators);
         let c = DsConstants {
             l_ds,

@@ -18,6 +18,7 @@ use crate::mps::neighbors::{Grid, NeighborList, WeightedList};
 use crate::mps::operators::LatticeConstants;
 use crate::mps::ppe_rows::PpeRole;
 use crate::mps::shifting::LindShift;
+use crate::mps::verlet::Verlet;
 use crate::parallel::domain::{Domain, DomainError};
 use crate::particles::{BoundaryLayers, Kind, Particles};
 use crate::solver::ppe::{PpeError, PpeSolver, PpeStats, PpeSystem};
@@ -41,7 +42,8 @@ pub struct FluidParams {
     pub beta: f64,
     /// Artificial sound speed of the PPE compressibility term, m/s.
     pub sound_speed: f64,
-    /// Verlet skin of the neighbour lists, m.
+    /// Verlet skin of the neighbour lists, m: they hold the pairs within re_max + skin, and are kept while
+    /// no particle can have moved skin/2 (crate::mps::verlet).
     pub skin: f64,
     /// Particle volume, m^3: l0^3 in 3D, l0^2 times the tank breadth in 2D.
     pub volume: f64,
@@ -282,6 +284,8 @@ pub struct Fluid<'p> {
     /// Fluid neighbours of the owned first-layer wall particles within re_lap + l0/2 + skin: the wall
     /// moment interpolates the pressure l0/2 from them, on the wall surface.
     pub(super) face_nbrs: NeighborList,
+    /// When the lists, ghosts and ownership are rebuilt.
+    pub verlet: Verlet,
     /// Pairs within the number-density radius at r*, with their kernel weights.
     pub(super) near: WeightedList,
     pub(super) sys: PpeSystem,
@@ -333,6 +337,7 @@ impl<'p> Fluid<'p> {
             skip_far_walls: true,
             nbrs: NeighborList::default(),
             face_nbrs: NeighborList::default(),
+            verlet: Verlet::new(n.list_rebuild),
             near: WeightedList::default(),
             sys: PpeSystem::default(),
             solution: Vec::new(),
@@ -367,6 +372,7 @@ impl<'p> Fluid<'p> {
             .collect();
         let before = domain.rebalance_min_width(&self.p, &weight, self.halo_width);
         domain.migrate(&mut self.p)?;
+        self.invalidate_lists();
         t.stop();
         Ok(before)
     }
@@ -487,9 +493,8 @@ impl<'p> Fluid<'p> {
         let mut report = StepReport::default();
         let rank = domain.rank();
         self.pose = Some(*pose_new);
-        // At r^n: ownership, ghosts, neighbour lists.
-        self.exchange_at_rn(domain, step, &mut report)?;
-        report.neighbors_s += self.build_lists();
+        // At r^n: ownership, ghosts, neighbour lists (kept from an earlier step while they still hold).
+        self.lists_at_rn(domain, dt, pose_old, step, &mut report)?;
         let l_start = self.angular_momentum(pose_new);
         // Predictor: u*, then r* (walls to the new pose).
         let q_side = self.predict(dt, pose_old, pose_new, &mut report);
@@ -526,24 +531,6 @@ impl<'p> Fluid<'p> {
         };
         self.diagnostics(domain, dt, pose_new, &local, &mut report);
         Ok(report)
-    }
-
-    /// Ownership and ghosts at r^n: migration, the optional cell sort, the halo.
-    fn exchange_at_rn(
-        &mut self,
-        domain: &mut Domain,
-        step: u64,
-        report: &mut StepReport,
-    ) -> Result<(), StepError> {
-        let t = Timed::start(&self.stages, |s| s.halo);
-        domain.migrate(&mut self.p)?;
-        report.migrated = domain.last_migrated();
-        if self.reorder_every > 0 && step.is_multiple_of(self.reorder_every) {
-            self.p.sort_by_cell(self.nd.re.max(self.lap.re));
-        }
-        domain.build_ghosts(&mut self.p, self.halo_width)?;
-        report.halo_s += t.stop();
-        Ok(())
     }
 
     /// Body-frame distance of the surge front from the left wall: the largest x of a fluid particle with

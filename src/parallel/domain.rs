@@ -7,7 +7,8 @@
 //! search uses (as long as `body` is kept equal to `pose.to_body(pos)` for fluid).
 //!
 //! Call order in a step: `migrate` (after positions changed), then `build_ghosts`, then any number of
-//! `update_ghosts_*` on fields laid out like the particles. `rebalance` is followed by `migrate` and
+//! `update_ghosts_*` on fields laid out like the particles. A step that keeps the particle set of an
+//! earlier `build_ghosts` (no migration) calls `refresh_ghosts` instead to bring the same ghosts up to date. `rebalance` is followed by `migrate` and
 //! `build_ghosts`. Every method that communicates is collective over the communicator: all ranks must
 //! call it, in the same order. The ones that can fail agree on the failure across ranks (or, for the
 //! neighbour-only ghost updates, always finish their exchange) so an error never leaves a rank hung.
@@ -26,6 +27,8 @@ const REBALANCE_BINS: usize = 4096;
 const TAG_GHOST_BUILD: Tag = 101;
 /// Tag of the ghost-value update messages.
 const TAG_GHOST_UPDATE: Tag = 102;
+/// Tag of the whole-record ghost refresh messages.
+const TAG_GHOST_REFRESH: Tag = 103;
 
 #[derive(Debug, thiserror::Error)]
 pub enum DomainError {
@@ -85,6 +88,14 @@ pub enum DomainError {
     },
     #[error("rank {rank}: ghost update before any build_ghosts on the current particle set")]
     NoGhostSet { rank: usize },
+    #[error("rank {rank}: ghost refresh: ghost {index} is particle id {held}, but its owner rank {from} sent id {sent} (the ghost set was built for another particle set)")]
+    GhostMismatch {
+        rank: usize,
+        index: usize,
+        held: u64,
+        sent: u64,
+        from: usize,
+    },
     #[error("rank {rank}: invalid slab bounds: {reason}")]
     InvalidBounds { rank: usize, reason: String },
     #[error("rank {rank}: {what} failed on rank {failed} (see its message)")]
@@ -531,6 +542,74 @@ impl Domain {
             *g = T::from_wire(v);
         }
         Ok(())
+    }
+
+    /// Brings every ghost of the last `build_ghosts` up to date from its owner: position, velocity, body
+    /// position and pressure, the fields of a ghost that a step changes (its id and kind are checked, not
+    /// copied). For a step that keeps the particle set and ghost set of an earlier build, in place of
+    /// `migrate` + `build_ghosts`. Collective: a layout or id mismatch is an error on every rank.
+    pub fn refresh_ghosts(&self, p: &mut Particles) -> Result<(), DomainError> {
+        let empty = GhostSet::default();
+        let set = self.ghosts.as_ref().unwrap_or(&empty);
+        let n_ghost = set.recv_left + set.recv_right;
+        let mut local_err = None;
+        if self.ghosts.is_none() {
+            local_err = Some(DomainError::NoGhostSet { rank: self.rank });
+        } else if p.n_owned != set.n_owned || p.len() != set.n_owned + n_ghost {
+            local_err = Some(DomainError::FieldLayout {
+                rank: self.rank,
+                len: p.len(),
+                n_owned: p.n_owned,
+                expected_owned: set.n_owned,
+                expected_ghosts: n_ghost,
+            });
+        }
+        self.agree(local_err, "refresh_ghosts")?;
+        if self.size == 1 {
+            return Ok(());
+        }
+        let pack = |list: &[usize]| list.iter().map(|&i| record(p, i)).collect::<Vec<_>>();
+        let (to_left, to_right) = (pack(&set.send_left), pack(&set.send_right));
+        let (from_left, from_right) = self.exchange(to_left, to_right, TAG_GHOST_REFRESH);
+        let mut local_err = None;
+        for (records, count, from) in [
+            (&from_left, set.recv_left, self.rank.wrapping_sub(1)),
+            (&from_right, set.recv_right, self.rank + 1),
+        ] {
+            if records.len() != count {
+                local_err = Some(DomainError::MessageSize {
+                    rank: self.rank,
+                    what: "refresh_ghosts",
+                    from,
+                    got: records.len(),
+                    expected: count,
+                });
+            }
+        }
+        if local_err.is_none() {
+            let sources = std::iter::repeat_n(self.rank.wrapping_sub(1), set.recv_left)
+                .chain(std::iter::repeat_n(self.rank + 1, set.recv_right));
+            for ((g, r), from) in (set.n_owned..)
+                .zip(from_left.iter().chain(&from_right))
+                .zip(sources)
+            {
+                if p.id[g] != r.id || p.kind[g] as u64 != r.kind {
+                    local_err = Some(DomainError::GhostMismatch {
+                        rank: self.rank,
+                        index: g,
+                        held: p.id[g],
+                        sent: r.id,
+                        from,
+                    });
+                    break;
+                }
+                p.pos[g] = Vec3::from(r.pos);
+                p.vel[g] = Vec3::from(r.vel);
+                p.body[g] = Vec3::from(r.body);
+                p.pressure[g] = r.pressure;
+            }
+        }
+        self.agree(local_err, "refresh_ghosts")
     }
 
     pub fn update_ghosts_f64(&self, field: &mut [f64], n_owned: usize) -> Result<(), DomainError> {

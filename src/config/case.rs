@@ -283,6 +283,10 @@ pub struct NumericsSpec {
     /// with half the dt, up to this many times (0: it stops the run).
     #[serde(default = "default_max_retries")]
     pub max_retries: u32,
+    /// When the neighbour lists and the ghost layer are rebuilt: "skin" (kept while no particle can
+    /// have moved half the Verlet skin) or "every_step" (to compare against).
+    #[serde(default)]
+    pub list_rebuild: ListRebuild,
     /// Simulated end time, s.
     pub end_time: f64,
 }
@@ -342,6 +346,16 @@ pub enum CollisionModel {
     Inelastic,
     /// Tsuruta et al. (2013): a pairwise, momentum-conserving repulsion below ds_alpha l0.
     DynamicStabilization,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ListRebuild {
+    /// Rebuild when a particle may have moved half the skin since the last build (crate::mps::verlet).
+    #[default]
+    Skin,
+    /// Rebuild at the start of every step.
+    EveryStep,
 }
 
 fn default_shifting_a() -> f64 {

@@ -19,6 +19,7 @@ use crate::mps::neighbors::{Grid, NeighborList, WeightedList};
 use crate::mps::operators::LatticeConstants;
 use crate::mps::ppe_rows::PpeRole;
 use crate::mps::shifting::LindShift;
+use crate::mps::verlet::Verlet;
 use crate::parallel::domain::{Domain, DomainError};
 use crate::particles::{BoundaryLayers, Kind, Particles};
 use crate::solver::ppe::{PpeError, PpeSolver, PpeStats, PpeSystem};
@@ -42,7 +43,8 @@ pub struct FluidParams {
     pub beta: f64,
     /// Artificial sound speed of the PPE compressibility term, m/s.
     pub sound_speed: f64,
-    /// Verlet skin of the neighbour lists, m.
+    /// Verlet skin of the neighbour lists, m: they hold the pairs within re_max + skin, and are kept while
+    /// no particle can have moved skin/2 (crate::mps::verlet).
     pub skin: f64,
     /// Particle volume, m^3: l0^3 in 3D, l0^2 times the tank breadth in 2D.
     pub volume: f64,
@@ -288,6 +290,11 @@ pub struct Fluid<'p> {
     /// what it saves: -mps_no_scene_skip).
     pub skip_far_walls: bool,
     pub(super) nbrs: NeighborList,
+    /// Fluid neighbours of the owned first-layer wall particles within re_lap + l0/2 + skin: the wall
+    /// moment interpolates the pressure l0/2 from them, on the wall surface.
+    pub(super) face_nbrs: NeighborList,
+    /// When the lists, ghosts and ownership are rebuilt.
+    pub verlet: Verlet,
     /// Pairs within the number-density radius at r*, with their kernel weights.
     pub(super) near: WeightedList,
     pub(super) sys: PpeSystem,
@@ -340,6 +347,8 @@ impl<'p> Fluid<'p> {
             reorder_every: 0,
             skip_far_walls: true,
             nbrs: NeighborList::default(),
+            face_nbrs: NeighborList::default(),
+            verlet: Verlet::new(n.list_rebuild),
             near: WeightedList::default(),
             sys: PpeSystem::default(),
             solution: Vec::new(),
@@ -375,6 +384,7 @@ impl<'p> Fluid<'p> {
             .collect();
         let before = domain.rebalance_min_width(&self.p, &weight, self.halo_width);
         domain.migrate(&mut self.p)?;
+        self.invalidate_lists();
         t.stop();
         Ok(before)
     }
@@ -393,6 +403,7 @@ impl<'p> Fluid<'p> {
     /// [`Particles::copy_owned_to`]); the next step rebuilds ghosts and lists from them.
     pub fn restore_owned(&mut self, before: &Particles) {
         before.copy_owned_to(&mut self.p);
+        self.invalidate_lists();
     }
 
     pub fn ppe_pattern_reused(&self) -> u64 {
@@ -452,18 +463,36 @@ impl<'p> Fluid<'p> {
         );
     }
 
+    /// The scene and the neighbour lists at the current positions (owned and ghosts), with radius
+    /// re_max + skin, and the first-layer walls' fluid lists, each list in the order of the neighbours'
+    /// ids. Returns the seconds it took.
     pub(super) fn build_lists(&mut self) -> f64 {
         let t = Timed::start(&self.stages, |s| s.neighbours);
         let re_max = self.nd.re.max(self.lap.re);
         let cell = re_max + self.params.skin;
         self.mark_scene(cell);
         let (scene, kind, n_owned) = (&self.in_scene, &self.p.kind, self.p.n_owned);
-        self.nbrs.build(
+        self.nbrs.build_in_key_order(
             &self.p.pos,
             |i| scene[i],
             |i| i < n_owned && scene[i] && kind[i] != Kind::Dummy,
             cell,
             self.params.dim,
+            &self.p.id,
+        );
+        let (l0, tank, body) = (self.params.l0, &self.tank, &self.p.body);
+        self.face_nbrs.build_in_key_order(
+            &self.p.pos,
+            |j| kind[j] == Kind::Fluid,
+            |i| {
+                i < n_owned
+                    && scene[i]
+                    && kind[i] == Kind::Wall
+                    && tank.face_normal(&body[i], l0).is_some()
+            },
+            self.lap.re + 0.5 * l0 + self.params.skin,
+            self.params.dim,
+            &self.p.id,
         );
         t.stop()
     }
@@ -484,9 +513,8 @@ impl<'p> Fluid<'p> {
         let rank = domain.rank();
         self.pose = Some(*pose_new);
         self.roll_accel = (pose_new.phi_dot - pose_old.phi_dot) / dt;
-        // At r^n: ownership, ghosts, neighbour lists.
-        self.exchange_at_rn(domain, step, &mut report)?;
-        report.neighbors_s += self.build_lists();
+        // At r^n: ownership, ghosts, neighbour lists (kept from an earlier step while they still hold).
+        self.lists_at_rn(domain, dt, pose_old, step, &mut report)?;
         let l_start = self.angular_momentum(pose_new);
         // Predictor: u*, then r* (walls to the new pose).
         let q_side = self.predict(dt, pose_old, pose_new, &mut report);
@@ -523,24 +551,6 @@ impl<'p> Fluid<'p> {
         };
         self.diagnostics(domain, dt, pose_new, &local, &mut report);
         Ok(report)
-    }
-
-    /// Ownership and ghosts at r^n: migration, the optional cell sort, the halo.
-    fn exchange_at_rn(
-        &mut self,
-        domain: &mut Domain,
-        step: u64,
-        report: &mut StepReport,
-    ) -> Result<(), StepError> {
-        let t = Timed::start(&self.stages, |s| s.halo);
-        domain.migrate(&mut self.p)?;
-        report.migrated = domain.last_migrated();
-        if self.reorder_every > 0 && step.is_multiple_of(self.reorder_every) {
-            self.p.sort_by_cell(self.nd.re.max(self.lap.re));
-        }
-        domain.build_ghosts(&mut self.p, self.halo_width)?;
-        report.halo_s += t.stop();
-        Ok(())
     }
 
     /// Body-frame distance of the surge front from the left wall: the largest x of a fluid particle with

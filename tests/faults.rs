@@ -176,3 +176,53 @@ fn dt_collapse_on_rank_1() {
     check_message(&t, &spec, &["dt collapse", "dt_min", "1.0000e6 m/s"], None);
     check_kept(&out, &spec);
 }
+
+/// With the CFL policy, a step in which a particle moves more than half a spacing (here one particle
+/// kicked to 1e3 m/s on rank 1, once) is taken again from the state before it with half the dt: the run
+/// completes, the series counts one rejected try at that step, and that step's dt is at most half the
+/// one before (times the policy's 1.1 growth bound). With numerics.max_retries = 0 the same kick stops
+/// the run with the Courant diagnostic.
+#[test]
+fn a_courant_violation_is_retried_with_half_the_dt() {
+    let spec = format!("kick@step={STEP},rank=1");
+    let run = |name: &str, extra: &[&str]| {
+        let out = common::scratch(name);
+        let mut args = base_args(&out);
+        args.extend(["--set", "numerics.dt_policy=cfl"].map(String::from));
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let mut cmd = common::command(2, &a);
+        cmd.env("MPS_INJECT_FAULT", &spec);
+        let o = common::run_command(cmd, &spec, 120);
+        (out, o.status.success(), common::text(&o))
+    };
+    let (out, ok, t) = run("fault_kick", &[]);
+    assert!(ok, "{spec}: the retried run failed\n{t}");
+    let s = mps_petsc::post::analysis::Series::read_csv(&out.join("series.csv")).unwrap();
+    let rejected = s.column("rejected_steps").unwrap();
+    let dt = s.column("dt").unwrap();
+    let k = STEP as usize;
+    assert_eq!(
+        rejected.iter().sum::<f64>(),
+        1.0,
+        "rejected tries: {rejected:?}"
+    );
+    assert_eq!(rejected[k], 1.0, "the kicked step is row {k}: {rejected:?}");
+    assert!(
+        dt[k] <= 0.55 * dt[k - 1],
+        "dt {} after {}",
+        dt[k],
+        dt[k - 1]
+    );
+
+    let (_, ok0, t0) = run("fault_kick0", &["--set", "numerics.max_retries=0"]);
+    assert!(!ok0, "{spec}: exit 0 without retries\n{t0}");
+    for w in [
+        "moves",
+        "spacings in one step",
+        "1000.000 m/s",
+        &format!("step {STEP}"),
+    ] {
+        assert!(t0.contains(w), "{spec}: message lacks {w:?}\n{t0}");
+    }
+}

@@ -83,6 +83,9 @@ pub enum FaultKind {
     Collapse,
     Ppe,
     Dt,
+    /// One fluid particle at 1e3 m/s after the collisions, once: a Courant violation that a retried
+    /// step (which starts from the state before the kick) no longer meets.
+    Kick,
 }
 
 /// A parsed `MPS_INJECT_FAULT`.
@@ -98,7 +101,7 @@ impl Injection {
     /// Parses `KIND@step=N[,rank=R]`.
     pub fn parse(s: &str) -> Result<Injection, String> {
         let bad = |why: &str| {
-            format!("{INJECT_ENV}={s:?}: {why} (expected KIND@step=N[,rank=R], KIND one of nan, escape, collapse, ppe, dt)")
+            format!("{INJECT_ENV}={s:?}: {why} (expected KIND@step=N[,rank=R], KIND one of nan, escape, collapse, ppe, dt, kick)")
         };
         let (kind, rest) = s.split_once('@').ok_or_else(|| bad("no '@'"))?;
         let kind = match kind.trim() {
@@ -107,6 +110,7 @@ impl Injection {
             "collapse" => FaultKind::Collapse,
             "ppe" => FaultKind::Ppe,
             "dt" => FaultKind::Dt,
+            "kick" => FaultKind::Kick,
             _ => return Err(bad("unknown kind")),
         };
         let (mut step, mut rank) = (None, None);
@@ -197,6 +201,9 @@ impl Injection {
         if self.due(FaultKind::Escape, step, rank) {
             pos[i].y += 10.0;
         }
+        if self.due(FaultKind::Kick, step, rank) {
+            vel[i].x = 1e3;
+        }
     }
 }
 
@@ -224,6 +231,10 @@ impl Fluid<'_> {
         if let Some(inj) = self.inject {
             let kind = &self.p.kind[..self.p.n_owned];
             inj.plant_bad_particle(step, rank, kind, &mut self.p.pos, &mut self.p.vel);
+            if inj.kind == FaultKind::Kick && inj.step == step {
+                // Once: the retried step must not meet it again.
+                self.inject = None;
+            }
         }
     }
 }

@@ -342,9 +342,9 @@ pub enum ShiftingModel {
 #[serde(rename_all = "snake_case")]
 pub enum CollisionModel {
     /// Koshizuka's inelastic collisions at `collision_distance` (restitution 0.2).
+    #[default]
     Inelastic,
     /// Tsuruta et al. (2013): a pairwise, momentum-conserving repulsion below ds_alpha l0.
-    #[default]
     DynamicStabilization,
 }
 

@@ -112,7 +112,7 @@ pub const KEYS: &[Key] = &[
     k("numerics.shifting_model", "", T("\"lind\""), "`\"none\"` or `\"lind\"`: Fickian shift after the corrector, no shift across the free surface, velocity Taylor-corrected (docs/stability.md)"),
     k("numerics.shifting_a", "", T("2.0"), "lind: A of D = A l0 |u| dt + A_floor l0^2"),
     k("numerics.shifting_floor", "", T("0.001"), "lind: A_floor, the velocity-independent part of D"),
-    k("numerics.collision_model", "", T("\"dynamic_stabilization\""), "`\"inelastic\"` (collisions at collision_distance) or `\"dynamic_stabilization\"` (Tsuruta et al. 2013, pairs closer than ds_alpha l0)"),
+    k("numerics.collision_model", "", T("\"inelastic\""), "`\"inelastic\"` (collisions at collision_distance) or `\"dynamic_stabilization\"` (Tsuruta et al. 2013, pairs closer than ds_alpha l0)"),
     k("numerics.ds_alpha", "l0", T("0.8"), "dynamic_stabilization: l_DS, the spacing it restores"),
     k("numerics.max_retries", "", T("3"), "dt_policy = \"cfl\": a step in which a particle moves more than 0.5 l0 is taken again with half the dt, up to this many times (0: it stops the run)"),
     k("numerics.wall_frame", "", T("\"accelerating\""), "Neumann condition of the extrapolated wall pressure: `\"inertial\"` (rho g . n) or `\"accelerating\"` (rho (g - a_wall) . n, the tank's rigid acceleration)"),

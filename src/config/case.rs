@@ -283,6 +283,10 @@ pub struct NumericsSpec {
     /// with half the dt, up to this many times (0: it stops the run).
     #[serde(default = "default_max_retries")]
     pub max_retries: u32,
+    /// Verlet skin of the neighbour lists, in l0: they hold the pairs within re_max + skin and are kept
+    /// while no particle can have moved half of it.
+    #[serde(default = "default_skin")]
+    pub skin: f64,
     /// When the neighbour lists and the ghost layer are rebuilt: "skin" (kept while no particle can
     /// have moved half the Verlet skin) or "every_step" (to compare against).
     #[serde(default)]
@@ -364,6 +368,10 @@ fn default_shifting_a() -> f64 {
 fn default_shifting_floor() -> f64 {
     1e-3
 }
+fn default_skin() -> f64 {
+    0.2
+}
+
 fn default_max_retries() -> u32 {
     3
 }
@@ -719,6 +727,7 @@ impl Case {
             ("numerics.shifting_a", n.shifting_a, 100.0),
             ("numerics.shifting_floor", n.shifting_floor, 1.0),
             ("numerics.ds_alpha", n.ds_alpha, 1.0),
+            ("numerics.skin", n.skin, 2.0),
         ] {
             if !(0.0..=hi).contains(&v) {
                 return Err(self.bad(key, format!("must be in [0, {hi}], got {v}")));

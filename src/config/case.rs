@@ -166,9 +166,9 @@ pub struct FluidSpec {
 #[serde(rename_all = "snake_case")]
 pub enum WallFrame {
     /// dP/dn = rho g . n: the walls' own acceleration left out.
+    #[default]
     Inertial,
     /// dP/dn = rho (g - a_w) . n, a_w the rigid acceleration of the tank at the wall particle.
-    #[default]
     Accelerating,
 }
 
@@ -335,10 +335,10 @@ pub enum WallPressure {
 #[serde(rename_all = "snake_case")]
 pub enum ShiftingModel {
     /// No shift beyond the `shifting` coefficient.
+    #[default]
     None,
     /// Lind et al. (2012) with Skillen et al.'s (2013) velocity-scaled coefficient and the normal
     /// component removed near the free surface.
-    #[default]
     Lind,
 }
 

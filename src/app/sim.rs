@@ -4,23 +4,27 @@
 //! - set-up ([`Run::set_up`]): the output directory, then case -> particles (or a checkpoint's) ->
 //!   domain -> fluid -> motion -> series. A fresh and a restarted run configure their fluid with the
 //!   same function ([`configure_fluid`]: fault hook, `-log_view` stages, `-mps_*` options);
-//! - the loop ([`Run::step_loop`]): per step the time step, the pose (the roll equation on rank 0,
-//!   broadcast), the fluid step and the moment it puts on the tank;
-//! - output ([`Run::output`]): the series row (its columns are one table, [`COLUMNS`], that the header
-//!   and every row are taken from), snapshots and checkpoints; at the end the status file
-//!   ([`Run::finish`]), or after a failure the last good state ([`Run::keep_last_good`]).
+//! - the loop ([`Run::step_loop`]): per step the time step and its retries (`app::timestep`), the pose
+//!   (the roll equation on rank 0, broadcast), the fluid step and the moment it puts on the tank;
+//! - output ([`Run::output`], `app::output`): the series row (its columns are one table, [`COLUMNS`],
+//!   that the header and every row are taken from), snapshots and checkpoints; at the end the status
+//!   file ([`Run::finish`]), or after a failure the last good state ([`Run::keep_last_good`]).
 //!
 //! What only rank 0 does (the output directory, the series, the status) goes through [`on_root`], so
 //! a failure there stops every rank with rank 0's message and none is left waiting in a collective.
 
+use super::output::{open_series, write_snapshot};
+pub use super::output::{series_columns, series_row, Column, Row, COLUMNS, SURGE_FRONT};
+pub use super::timestep::DtController;
+use super::timestep::LastGood;
 use crate::base::excitation::ExcitationError;
 use crate::base::geometry::{Pose, Vec3};
-use crate::config::case::{Case, DtPolicy, InitialPressure};
+use crate::config::case::{Case, InitialPressure};
 use crate::io::checkpoint::{self, CheckpointError, RunState};
 use crate::io::probes::Probes;
 use crate::io::progress::{self, Progress};
-use crate::io::{self, IoError, RunStatus, SeriesWriter, SnapshotData, XdmfEntry};
-use crate::mps::fault::{self, FaultKind, Injection};
+use crate::io::{self, IoError, RunStatus, SeriesWriter, XdmfEntry};
+use crate::mps::fault::{self, Injection};
 use crate::mps::step::{Fluid, FluidParams, StepError, StepReport};
 use crate::mps::verlet::ListReference;
 use crate::parallel::balance::{BalanceError, Balancer};
@@ -77,89 +81,6 @@ pub enum SimError {
     Balance(#[from] BalanceError),
 }
 
-/// The values one series row is taken from.
-pub struct Row<'r> {
-    pub t: f64,
-    pub dt: f64,
-    /// Wall-clock seconds of the step.
-    pub wall_step: f64,
-    pub rebalances: u64,
-    /// Tries of this step rejected for a Courant violation before the one taken.
-    pub retries: u64,
-    /// Surge front position (NaN without fluid).
-    pub front: f64,
-    pub report: &'r StepReport,
-    pub sample: &'r MotionSample,
-}
-
-/// A series column: its name and its value in a row.
-pub type Column = (&'static str, fn(&Row) -> f64);
-
-/// The series columns, in file order; docs/output.md documents each one. The header and every row are
-/// taken from this one table.
-pub const COLUMNS: [Column; 36] = [
-    ("t", |r| r.t),
-    ("dt", |r| r.dt),
-    ("ppe_iterations", |r| r.report.ppe.iterations as f64),
-    ("ppe_residual", |r| r.report.ppe.residual),
-    ("ppe_unknowns", |r| r.report.unknowns as f64),
-    ("max_speed", |r| r.report.max_speed),
-    ("n_fluid", |r| r.report.fluid as f64),
-    ("n_wall", |r| r.report.wall as f64),
-    ("n_surface", |r| r.report.surface as f64),
-    ("kinetic_energy", |r| r.report.kinetic_energy),
-    ("potential_energy", |r| r.report.potential_energy),
-    ("phi", |r| r.sample.phi),
-    ("phi_dot", |r| r.sample.phi_dot),
-    ("phi_ddot", |r| r.sample.phi_ddot),
-    ("xi", |r| r.sample.xi),
-    ("xi_dot", |r| r.sample.xi_dot),
-    ("q_fluid", |r| r.report.q_fluid),
-    ("q_excitation", |r| r.sample.q_excitation),
-    ("q_damp", |r| r.sample.q_damp),
-    ("fluid_x_c", |r| r.report.fluid_x_c),
-    ("q_fluid_momentum", |r| r.report.q_fluid_momentum),
-    ("imbalance", |r| r.report.imbalance),
-    ("wall_time", |r| r.wall_step),
-    ("t_neighbors", |r| r.report.neighbors_s),
-    ("t_assembly", |r| r.report.ppe.assembly_s),
-    ("t_amg_setup", |r| r.report.ppe.setup_s),
-    ("t_solve", |r| r.report.ppe.solve_s),
-    ("t_halo", |r| r.report.halo_s),
-    ("n_through_wall", |r| r.report.through_wall as f64),
-    ("n_wall_guard", |r| r.report.wall_guard as f64),
-    ("rebalances", |r| r.rebalances as f64),
-    ("migrated", |r| r.report.migrated as f64),
-    ("rebuilt_lists", |r| {
-        f64::from(u8::from(r.report.rebuilt_lists))
-    }),
-    ("ghost_ratio", |r| r.report.ghost_ratio),
-    ("ppe_mallocs", |r| r.report.ppe.mallocs),
-    ("rejected_steps", |r| r.retries as f64),
-];
-
-/// The column `output.surge_front` adds after [`COLUMNS`] (the probes' columns follow).
-pub const SURGE_FRONT: Column = ("front_x", |r| r.front);
-
-fn row_columns(surge_front: bool) -> impl Iterator<Item = &'static Column> {
-    COLUMNS.iter().chain(surge_front.then_some(&SURGE_FRONT))
-}
-
-/// Series column names, in order, before the probes' columns.
-pub fn series_columns(surge_front: bool) -> Vec<String> {
-    row_columns(surge_front)
-        .map(|(name, _)| name.to_string())
-        .collect()
-}
-
-/// One series row: the table's values, then the probes'.
-pub fn series_row(row: &Row, surge_front: bool, probes: &[f64]) -> Vec<f64> {
-    row_columns(surge_front)
-        .map(|(_, value)| value(row))
-        .chain(probes.iter().copied())
-        .collect()
-}
-
 #[derive(Debug, Clone, Default)]
 pub struct RunSummary {
     pub steps: u64,
@@ -210,16 +131,16 @@ enum Ending {
 
 /// Where the run is in time, and what else a checkpoint keeps besides the particles and the roll.
 #[derive(Debug, Clone)]
-struct Clock {
-    t: f64,
-    step: u64,
-    q_fluid: f64,
-    next_snapshot: f64,
-    next_checkpoint: f64,
-    xdmf: Vec<XdmfEntry>,
-    dt_controller: DtController,
+pub(super) struct Clock {
+    pub(super) t: f64,
+    pub(super) step: u64,
+    pub(super) q_fluid: f64,
+    pub(super) next_snapshot: f64,
+    pub(super) next_checkpoint: f64,
+    pub(super) xdmf: Vec<XdmfEntry>,
+    pub(super) dt_controller: DtController,
     /// The last step's global imbalance, so all ranks take the same rebalancing branch.
-    last_imbalance: f64,
+    pub(super) last_imbalance: f64,
 }
 
 impl Clock {
@@ -250,42 +171,32 @@ impl Clock {
     }
 }
 
-/// The state before the step in progress: a failed step falls back on it for its checkpoint.
-#[derive(Default)]
-struct LastGood {
-    particles: Particles,
-    state: RunState,
-    series_rows: usize,
-    /// The motion before the step (what a retried step starts from).
-    sample: MotionSample,
-}
-
 /// Everything a run carries from step to step.
-struct Run<'a> {
-    case: &'a Case,
-    opts: &'a RunOptions,
-    domain: Domain,
-    balancer: Balancer,
-    stages: Stages,
-    inject: Option<Injection>,
-    motion: Motion,
+pub(super) struct Run<'a> {
+    pub(super) case: &'a Case,
+    pub(super) opts: &'a RunOptions,
+    pub(super) domain: Domain,
+    pub(super) balancer: Balancer,
+    pub(super) stages: Stages,
+    pub(super) inject: Option<Injection>,
+    pub(super) motion: Motion,
     /// The roll axis.
-    center: Vec3,
+    pub(super) center: Vec3,
     /// The motion after the last step.
-    sample: MotionSample,
-    fluid: Option<Fluid<'a>>,
-    probes: Probes,
+    pub(super) sample: MotionSample,
+    pub(super) fluid: Option<Fluid<'a>>,
+    pub(super) probes: Probes,
     /// Rank 0 only.
-    series: Option<SeriesWriter>,
-    clock: Clock,
-    last_good: LastGood,
-    last_checkpoint: Option<(u64, f64)>,
-    sums: StepReport,
-    sum_wall: f64,
-    n_fluid: u64,
+    pub(super) series: Option<SeriesWriter>,
+    pub(super) clock: Clock,
+    pub(super) last_good: LastGood,
+    pub(super) last_checkpoint: Option<(u64, f64)>,
+    pub(super) sums: StepReport,
+    pub(super) sum_wall: f64,
+    pub(super) n_fluid: u64,
     /// Step tries rejected so far, and in the step in progress.
-    rejected_steps: u64,
-    retries_this_step: u64,
+    pub(super) rejected_steps: u64,
+    pub(super) retries_this_step: u64,
 }
 
 /// Runs a case to its end time. Collective: every rank calls it with the same case.
@@ -308,7 +219,7 @@ pub fn run<'p>(
 
 /// Runs `f` on rank 0 alone and makes its failure every rank's error, with rank 0's message, so no rank
 /// goes on into a collective the others never reach. Some(value) on rank 0, None elsewhere. Collective.
-fn on_root<T>(
+pub(super) fn on_root<T>(
     domain: &Domain,
     f: impl FnOnce() -> Result<T, SimError>,
 ) -> Result<Option<T>, SimError> {
@@ -442,38 +353,6 @@ fn make_fluid<'p>(
     Ok(Some(f))
 }
 
-/// The series writer on rank 0: a new file, or on a restart the checkpoint's rows, whose columns must
-/// be this case's. Collective.
-fn open_series(
-    domain: &Domain,
-    case: &Case,
-    probes: &Probes,
-    opts: &RunOptions,
-    saved: Option<(Vec<String>, Vec<Vec<f64>>)>,
-) -> Result<Option<SeriesWriter>, SimError> {
-    let mut columns = series_columns(case.output.surge_front);
-    columns.extend(probes.columns());
-    let out = &opts.out_dir;
-    on_root(domain, || match saved {
-        Some((cols, _)) if cols != columns => Err(CheckpointError::Invalid {
-            path: opts
-                .restart
-                .clone()
-                .unwrap_or_default()
-                .display()
-                .to_string(),
-            reason: format!(
-                "its series columns [{}] are not this case's [{}]",
-                cols.join(","),
-                columns.join(",")
-            ),
-        }
-        .into()),
-        Some((_, data)) => Ok(SeriesWriter::resume(out, columns, data)?),
-        None => Ok(SeriesWriter::create(out, columns)?),
-    })
-}
-
 impl<'a> Run<'a> {
     /// Output directory, case -> particles (or the checkpoint's) -> domain -> fluid -> motion -> series;
     /// then the status file and, on a fresh run, the first snapshot. Collective.
@@ -547,13 +426,13 @@ impl<'a> Run<'a> {
         Ok(run)
     }
 
-    fn ck_path(&self) -> PathBuf {
+    pub(super) fn ck_path(&self) -> PathBuf {
         self.opts.out_dir.join(checkpoint::CHECKPOINT_NAME)
     }
 
     /// Everything besides the particles that a restart needs, as of now, with `xdmf` as the index of
     /// snapshots.
-    fn state(&self, xdmf: &[XdmfEntry]) -> RunState {
+    pub(super) fn state(&self, xdmf: &[XdmfEntry]) -> RunState {
         let c = &self.clock;
         RunState {
             t: c.t,
@@ -604,125 +483,9 @@ impl<'a> Run<'a> {
         }
     }
 
-    /// One step. With the CFL policy a step in which a particle moved more than MAX_COURANT spacings
-    /// (a sudden acceleration the last step's speeds could not foresee) is taken again from the state
-    /// before it with half the dt, up to `numerics.max_retries` times; each retry is counted in the
-    /// series (`rejected_steps`). Any other failure, or the last retry's, stops the run. Collective.
-    fn step_with_retries(&mut self) -> Result<(f64, Pose, StepReport, f64), SimError> {
-        let mut cap = f64::INFINITY;
-        let mut tries = 0;
-        self.retries_this_step = 0;
-        loop {
-            let dt = self.next_dt(cap)?;
-            let (pose_old, pose_new) = self.advance_pose(dt);
-            match self.fluid_step(dt, &pose_old, &pose_new) {
-                Ok((report, front)) => return Ok((dt, pose_new, report, front)),
-                Err(SimError::Step {
-                    source: StepError::TooFast { .. },
-                    ..
-                }) if self.case.numerics.dt_policy == DtPolicy::Cfl
-                    && tries < self.case.numerics.max_retries =>
-                {
-                    self.restore_state_before_step();
-                    cap = 0.5 * dt;
-                    tries += 1;
-                    self.retries_this_step = tries as u64;
-                    self.rejected_steps += 1;
-                }
-                Err(e) => return Err(e),
-            }
-        }
-    }
-
-    /// Puts back what a failed step changed: the particles, the roll ODE and the motion sample.
-    fn restore_state_before_step(&mut self) {
-        if let Some(f) = self.fluid.as_mut() {
-            f.restore_owned(&self.last_good.particles);
-        }
-        if let Some(s) = self.last_good.state.roll {
-            checkpoint::restore_roll(&mut self.motion, s);
-        }
-        self.sample = self.last_good.sample;
-    }
-
-    fn keep_state_before_step(&mut self) {
-        if let Some(f) = self.fluid.as_ref() {
-            f.p.copy_owned_to(&mut self.last_good.particles);
-        }
-        // The index of snapshots is not needed here: a failed step keeps the one already written.
-        self.last_good.state = self.state(&[]);
-        self.last_good.series_rows = self.series.as_ref().map_or(0, |s| s.len());
-        self.last_good.sample = self.sample;
-    }
-
-    /// The time step from the policy, at most `cap` (a retried step), the same on every rank, cut to
-    /// land on the end time.
-    fn next_dt(&mut self, cap: f64) -> Result<f64, SimError> {
-        let case = self.case;
-        let mut dt = case.numerics.dt;
-        if case.numerics.dt_policy == DtPolicy::Cfl {
-            self.inject_speed();
-            dt = match self.clock.dt_controller.next(case, self.motion.dt_bound()) {
-                Ok(dt) if dt.min(cap) >= case.numerics.dt_min => dt.min(cap),
-                Ok(dt) => return Err(self.dt_collapse(dt.min(cap))),
-                Err(bad) => return Err(self.dt_collapse(bad)),
-            };
-            self.clock.dt_controller.last_dt = dt;
-        }
-        Ok(dt.min(case.numerics.end_time - self.clock.t).max(1e-12))
-    }
-
-    /// Test-only (MPS_INJECT_FAULT=dt): one particle at 1e6 m/s on the injecting rank; every rank takes
-    /// part in the reduction, so the controller stays the same everywhere.
-    fn inject_speed(&mut self) {
-        let step = self.clock.step;
-        if let Some(i) = self
-            .inject
-            .filter(|i| i.kind == FaultKind::Dt && i.step == step)
-        {
-            let here = Injection::fires(&Some(i), FaultKind::Dt, step, self.domain.rank());
-            if let (true, Some(f)) = (here, self.fluid.as_mut()) {
-                if let Some(i) = (0..f.p.n_owned).find(|&i| f.p.kind[i] == Kind::Fluid) {
-                    f.p.vel[i].x = 1e6;
-                }
-            }
-            let v = self.domain.max_f64(if here { 1e6 } else { 0.0 });
-            let c = &mut self.clock.dt_controller;
-            c.v_max = c.v_max.max(v);
-        }
-    }
-
-    /// The dt-collapse error, naming the fastest particle. Collective.
-    fn dt_collapse(&self, bad: f64) -> SimError {
-        let c = &self.clock.dt_controller;
-        let l = fastest_particle(&self.fluid, &self.domain).unwrap_or(fault::Located {
-            value: c.v_max,
-            id: u64::MAX,
-            pos: Vec3::zeros(),
-            rank: 0,
-        });
-        let (step, time) = (self.clock.step, self.clock.t);
-        SimError::Step {
-            step,
-            time,
-            source: StepError::DtCollapse {
-                dt: bad,
-                dt_min: self.case.numerics.dt_min,
-                speed: l.value,
-                accel: c.a_max,
-                id: l.id,
-                x: l.pos.x,
-                y: l.pos.y,
-                z: l.pos.z,
-                step,
-                time,
-            },
-        }
-    }
-
     /// Rank 0 integrates the roll equation over dt; the motion is broadcast to all ranks. Returns the
     /// tank's pose before and after.
-    fn advance_pose(&mut self, dt: f64) -> (Pose, Pose) {
+    pub(super) fn advance_pose(&mut self, dt: f64) -> (Pose, Pose) {
         let ode = enter(&Some(self.stages), |s| s.ode);
         let mut m = [0.0; MotionSample::LEN];
         if self.domain.rank() == 0 {
@@ -742,7 +505,7 @@ impl<'a> Run<'a> {
     /// The fluid step (after a rebalance when due) and the coupling it feeds back: the moment on the
     /// tank, the imbalance and the speeds the next dt is bounded by. Returns the step's report and the
     /// surge front (NaN when not asked for or without fluid).
-    fn fluid_step(
+    pub(super) fn fluid_step(
         &mut self,
         dt: f64,
         pose_old: &Pose,
@@ -776,91 +539,6 @@ impl<'a> Run<'a> {
             f64::NAN
         };
         Ok((report, front))
-    }
-
-    /// The step's output, in the io stage: the series row, then a snapshot and a checkpoint when due.
-    fn output(
-        &mut self,
-        report: &StepReport,
-        (dt, wall_step, front): (f64, f64, f64),
-        pose: &Pose,
-    ) -> Result<(), SimError> {
-        let _io = enter(&Some(self.stages), |s| s.io);
-        let row_due = self
-            .clock
-            .step
-            .is_multiple_of(self.case.output.series_every as u64);
-        // Collective (every rank evaluates), only on the steps that write a row.
-        let probe_values = match self.fluid.as_ref() {
-            Some(f) if row_due && !self.probes.is_empty() => {
-                self.probes.evaluate(&self.domain, &f.p, pose)
-            }
-            _ => self.probes.dry(),
-        };
-        let row = Row {
-            t: self.clock.t,
-            dt,
-            wall_step,
-            rebalances: self.balancer.count,
-            retries: self.retries_this_step,
-            front,
-            report,
-            sample: &self.sample,
-        };
-        let surge_front = self.case.output.surge_front;
-        let series = &mut self.series;
-        on_root(&self.domain, || match series {
-            Some(s) if row_due => Ok(s.push(&series_row(&row, surge_front, &probe_values))?),
-            _ => Ok(()),
-        })?;
-        let (t, step) = (self.clock.t, self.clock.step);
-        let snap_dt = self.case.output.snapshot_interval;
-        if let Some(f) = self.fluid.as_ref() {
-            if snap_dt > 0.0 && t >= self.clock.next_snapshot - 1e-9 {
-                let c = &mut self.clock;
-                write_snapshot(
-                    &self.domain,
-                    f,
-                    &self.opts.out_dir,
-                    c.xdmf.len(),
-                    t,
-                    step,
-                    &mut c.xdmf,
-                )?;
-                c.next_snapshot += snap_dt;
-            }
-        }
-        let ck_dt = self.case.output.checkpoint_interval;
-        if ck_dt > 0.0 && t >= self.clock.next_checkpoint - 1e-9 {
-            self.clock.next_checkpoint += ck_dt;
-            self.write_checkpoint()?;
-        }
-        Ok(())
-    }
-
-    /// A checkpoint of the state now with every series row so far. Collective.
-    fn write_checkpoint(&mut self) -> Result<(), SimError> {
-        let state = self.state(&self.clock.xdmf);
-        let rows = self.series.as_ref().map_or(0, |s| s.len());
-        self.checkpoint_of(&state, rows)?;
-        self.last_checkpoint = Some((self.clock.step, self.clock.t));
-        Ok(())
-    }
-
-    /// A checkpoint of the fluid's particles with `state` and the first `rows` series rows. Collective.
-    fn checkpoint_of(&self, state: &RunState, rows: usize) -> Result<(), SimError> {
-        let series = self.series.as_ref().map(|s| (s.columns(), s.data()));
-        checkpoint::write(
-            &self.domain,
-            &self.ck_path(),
-            self.case,
-            state,
-            self.fluid.as_ref().map(|f| &f.p),
-            self.fluid.as_ref().and_then(|f| f.list_reference()),
-            series,
-            rows,
-        )?;
-        Ok(())
     }
 
     /// The end of a run that did not fail: a checkpoint if it stopped early or was asked for, the
@@ -998,132 +676,4 @@ fn accumulate(sum: &mut StepReport, r: &StepReport) {
     sum.ppe.setup_s += r.ppe.setup_s;
     sum.ppe.solve_s += r.ppe.solve_s;
     sum.ppe.iterations += r.ppe.iterations;
-}
-
-/// The fastest fluid particle over all ranks (its speed, id and position), for the CFL step and the
-/// dt-collapse diagnostic. Collective.
-fn fastest_particle(fluid: &Option<Fluid>, domain: &Domain) -> Option<fault::Located> {
-    let local = fluid.as_ref().and_then(|f| {
-        (0..f.p.n_owned)
-            .filter(|&i| f.p.kind[i] == Kind::Fluid)
-            .map(|i| (f.p.vel[i].norm(), f.p.id[i], f.p.pos[i]))
-            .max_by(|a, b| a.0.total_cmp(&b.0))
-    });
-    fault::global_argmax(domain, local)
-}
-
-/// The CFL policy: dt = min(cfl l0 / v_max, 0.25 sqrt(l0 / a_max), 0.25 l0^2 / nu, the roll-ODE bound,
-/// dt_max, 1.1 x the last dt), from the last step's maxima (identical on every rank: they are reduced in the step).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct DtController {
-    pub v_max: f64,
-    pub a_max: f64,
-    /// The last step taken; dt grows by at most 10% a step from the case's dt, so the start and the
-    /// recovery after an impact are not taken in one jump.
-    pub last_dt: f64,
-}
-
-impl DtController {
-    /// v_max, a_max, last_dt: the state a checkpoint keeps.
-    pub fn to_array(&self) -> [f64; 3] {
-        [self.v_max, self.a_max, self.last_dt]
-    }
-
-    pub fn from_array(a: [f64; 3]) -> DtController {
-        DtController {
-            v_max: a[0],
-            a_max: a[1],
-            last_dt: a[2],
-        }
-    }
-
-    pub fn observe(&mut self, v_max: f64, a_max: f64) {
-        self.v_max = v_max;
-        self.a_max = a_max;
-    }
-
-    /// The next step, or Err(the step) when it falls below dt_min (a dt collapse; the caller names
-    /// the fastest particle).
-    pub fn next(&self, case: &Case, ode_bound: f64) -> Result<f64, f64> {
-        let l0 = case.numerics.l0;
-        let bound = |num: f64, den: f64| if den > 0.0 { num / den } else { f64::INFINITY };
-        let cfl = bound(case.numerics.cfl * l0, self.v_max);
-        let force = 0.25 * bound(l0, self.a_max).sqrt();
-        let visc = bound(0.25 * l0 * l0, case.fluid.kinematic_viscosity);
-        let grow = if self.last_dt > 0.0 {
-            1.1 * self.last_dt
-        } else {
-            case.numerics.dt
-        };
-        let dt = cfl
-            .min(force)
-            .min(visc)
-            .min(ode_bound)
-            .min(case.dt_max())
-            .min(grow);
-        if dt.is_nan() || dt < case.numerics.dt_min {
-            return Err(dt);
-        }
-        Ok(dt)
-    }
-}
-
-/// Writes fluid and wall particles (dummies are left out: they only complete the number density).
-fn write_snapshot(
-    domain: &Domain,
-    f: &Fluid,
-    dir: &Path,
-    index: usize,
-    t: f64,
-    step: u64,
-    xdmf: &mut Vec<XdmfEntry>,
-) -> Result<(), SimError> {
-    let dim = f.params.dim;
-    let p = &f.p;
-    let sel: Vec<usize> = (0..p.n_owned)
-        .filter(|&i| p.kind[i] != Kind::Dummy)
-        .collect();
-    let mut position = Vec::with_capacity(sel.len() * dim);
-    let mut velocity = Vec::with_capacity(sel.len() * dim);
-    for &i in &sel {
-        position.extend_from_slice(&p.pos[i].as_slice()[..dim]);
-        velocity.extend_from_slice(&p.vel[i].as_slice()[..dim]);
-    }
-    let get = |v: &Vec<f64>, i: usize| v.get(i).copied().unwrap_or(0.0);
-    let pressure: Vec<f64> = sel.iter().map(|&i| p.pressure[i]).collect();
-    let nd: Vec<f64> = sel.iter().map(|&i| get(&f.number_density, i)).collect();
-    let kind: Vec<u8> = sel.iter().map(|&i| p.kind[i] as u8).collect();
-    let fs: Vec<u8> = sel
-        .iter()
-        .map(|&i| f.surface.get(i).copied().unwrap_or(false) as u8)
-        .collect();
-    let id: Vec<u64> = sel.iter().map(|&i| p.id[i]).collect();
-    let path = io::snapshot::snapshot_path(dir, index);
-    io::write_snapshot(
-        domain.comm(),
-        &path,
-        &SnapshotData {
-            time_s: t,
-            step,
-            dim,
-            position: &position,
-            velocity: &velocity,
-            pressure: &pressure,
-            number_density: &nd,
-            kind: &kind,
-            free_surface: &fs,
-            id: &id,
-        },
-    )?;
-    let total = domain.sum_u64(sel.len() as u64);
-    xdmf.push(XdmfEntry {
-        file_name: io::snapshot::snapshot_file_name(index),
-        time_s: t,
-        n_particles: total,
-        dim,
-    });
-    // Rewritten (atomically) after every snapshot, so an interrupted run still has a valid index of its
-    // complete snapshots, marked incomplete until the run is done.
-    on_root(domain, || Ok(io::write_xdmf_status(dir, xdmf, false)?))?;
-    Ok(())
 }

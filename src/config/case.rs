@@ -1,8 +1,14 @@
 //! Case files: TOML, SI units throughout, unknown keys rejected.
 //!
 //! A case is parsed with serde (`deny_unknown_fields`), then [`Case::validate`] checks every value
-//! for physical sense and consistency. Errors name the file, the key and the reason.
+//! for physical sense and consistency. Errors name the file, the key and the reason. The option enums
+//! the numerics keys choose from are in [`super::schemes`], re-exported here.
 
+use super::schemes::{default_gradient, default_guess, default_wall_pressure};
+pub use super::schemes::{
+    CollisionModel, DtPolicy, GradientModel, InitialGuess, InitialPressure, ListRebuild,
+    ShiftingModel, SideWalls, SurfacePressure, WallFrame, WallPressure,
+};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -162,45 +168,6 @@ pub struct FluidSpec {
     pub initial_pressure: InitialPressure,
 }
 
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum WallFrame {
-    /// dP/dn = rho g . n: the walls' own acceleration left out.
-    #[default]
-    Inertial,
-    /// dP/dn = rho (g - a_w) . n, a_w the rigid acceleration of the tank at the wall particle.
-    Accelerating,
-}
-
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum InitialPressure {
-    /// rho g (level - y) on fluid and wall particles.
-    #[default]
-    Hydrostatic,
-    /// P = 0 everywhere: the pressure must build up from the PPE alone (still-water tests).
-    Zero,
-}
-
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SideWalls {
-    /// A strictly 2D flow: no front and back walls.
-    #[default]
-    None,
-    /// Laminar oscillatory (Stokes) boundary layers on the two walls `tank.breadth` apart.
-    StokesLayer,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum DtPolicy {
-    /// The constant `numerics.dt`.
-    Fixed,
-    /// dt from the CFL number on the maximum speed, within [dt_min, dt_max].
-    Cfl,
-}
-
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NumericsSpec {
@@ -295,73 +262,6 @@ pub struct NumericsSpec {
     pub end_time: f64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum GradientModel {
-    /// Koshizuka & Oka: (P_j - P_min,i) / r^2 (r_j - r_i) W.
-    Koshizuka,
-    /// Zhang & Wan, docs/method.md: (P_i + P_j) / r^2 (r_j - r_i) W, always repulsive.
-    ZhangWan,
-    /// Koshizuka's (P_j - P_min,i) times the corrective matrix C_i (docs/method.md, "Corrected gradient").
-    CorrectedPmin,
-    /// (P_j - P_i) times the corrective matrix C_i: exact for a linear field on any particle
-    /// arrangement with full support (docs/method.md, "Corrected gradient").
-    Corrected,
-}
-
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SurfacePressure {
-    /// P = 0 on the surface particles (docs/method.md).
-    #[default]
-    Zero,
-    /// P = 0 half a spacing outside them: P = -rho (l0 / 2) g . n, n the outward normal, clamped at 0.
-    HalfSpacing,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum WallPressure {
-    /// Wall particles are PPE unknowns (docs/method.md).
-    Ppe,
-    /// Wall pressure from the neighbouring fluid plus rho g dy (a hydrostatic Neumann condition).
-    Extrapolated,
-    /// The extrapolation centred on the wall particle's mirror point across the wall surface, over
-    /// 1.5 l0, so each wall row takes the pressure of the fluid row it mirrors (docs/stability.md).
-    Mirror,
-}
-
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ShiftingModel {
-    /// No shift beyond the `shifting` coefficient.
-    #[default]
-    None,
-    /// Lind et al. (2012) with Skillen et al.'s (2013) velocity-scaled coefficient and the normal
-    /// component removed near the free surface.
-    Lind,
-}
-
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum CollisionModel {
-    /// Koshizuka's inelastic collisions at `collision_distance` (restitution 0.2).
-    #[default]
-    Inelastic,
-    /// Tsuruta et al. (2013): a pairwise, momentum-conserving repulsion below ds_alpha l0.
-    DynamicStabilization,
-}
-
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ListRebuild {
-    /// Rebuild when a particle may have moved half the skin since the last build (crate::mps::verlet).
-    #[default]
-    Skin,
-    /// Rebuild at the start of every step.
-    EveryStep,
-}
-
 fn default_shifting_a() -> f64 {
     2.0
 }
@@ -382,12 +282,6 @@ fn default_ds_alpha() -> f64 {
 
 fn default_collision() -> f64 {
     0.5
-}
-fn default_gradient() -> GradientModel {
-    GradientModel::Koshizuka
-}
-fn default_wall_pressure() -> WallPressure {
-    WallPressure::Extrapolated
 }
 
 fn default_cfl() -> f64 {
@@ -457,15 +351,6 @@ fn default_series_every() -> usize {
     1
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum InitialGuess {
-    /// Start each PPE solve from the previous step's pressure.
-    Previous,
-    /// Start from zero.
-    Zero,
-}
-
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolverSpec {
@@ -504,9 +389,6 @@ fn default_rtol() -> f64 {
 }
 fn default_max_it() -> usize {
     500
-}
-fn default_guess() -> InitialGuess {
-    InitialGuess::Previous
 }
 
 impl Default for SolverSpec {

@@ -1,7 +1,7 @@
 //! Every case key with its unit, default and meaning: `mps-petsc keys` prints the table that docs/keys.md
-//! holds verbatim. Tests check the table against the schema itself (case.rs, probes.rs): the keys each
-//! section accepts (from serde's unknown-key message), which keys are required, and every default (from a
-//! parsed minimal case serialized back to TOML), so the table cannot drift from the code.
+//! holds verbatim. Tests check the table against the schema itself (case.rs, schemes.rs, probes.rs):
+//! the keys each section accepts (from serde's unknown-key message), which keys are required, and every
+//! default (from a parsed minimal case serialized back to TOML), so the table cannot drift from the code.
 
 /// A key's default.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -7,3 +7,4 @@ pub mod domain;
 pub mod footprint;
 pub mod keys;
 pub mod probes;
+pub mod schemes;

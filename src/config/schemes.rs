@@ -1,0 +1,131 @@
+//! The numerics option enums of a case: the scheme each choice key selects (pressure gradient,
+//! surface and wall pressure, wall frame, particle shifting, close-pair repulsion, neighbour-list
+//! rebuilds, initial pressure, 2D side walls, time-step policy, PPE initial guess), with their TOML
+//! names (snake_case) and defaults. `config::case` re-exports them and its schema uses them.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallFrame {
+    /// dP/dn = rho g . n: the walls' own acceleration left out.
+    #[default]
+    Inertial,
+    /// dP/dn = rho (g - a_w) . n, a_w the rigid acceleration of the tank at the wall particle.
+    Accelerating,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialPressure {
+    /// rho g (level - y) on fluid and wall particles.
+    #[default]
+    Hydrostatic,
+    /// P = 0 everywhere: the pressure must build up from the PPE alone (still-water tests).
+    Zero,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SideWalls {
+    /// A strictly 2D flow: no front and back walls.
+    #[default]
+    None,
+    /// Laminar oscillatory (Stokes) boundary layers on the two walls `tank.breadth` apart.
+    StokesLayer,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DtPolicy {
+    /// The constant `numerics.dt`.
+    Fixed,
+    /// dt from the CFL number on the maximum speed, within [dt_min, dt_max].
+    Cfl,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GradientModel {
+    /// Koshizuka & Oka: (P_j - P_min,i) / r^2 (r_j - r_i) W.
+    Koshizuka,
+    /// Zhang & Wan, docs/method.md: (P_i + P_j) / r^2 (r_j - r_i) W, always repulsive.
+    ZhangWan,
+    /// Koshizuka's (P_j - P_min,i) times the corrective matrix C_i (docs/method.md, "Corrected gradient").
+    CorrectedPmin,
+    /// (P_j - P_i) times the corrective matrix C_i: exact for a linear field on any particle
+    /// arrangement with full support (docs/method.md, "Corrected gradient").
+    Corrected,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SurfacePressure {
+    /// P = 0 on the surface particles (docs/method.md).
+    #[default]
+    Zero,
+    /// P = 0 half a spacing outside them: P = -rho (l0 / 2) g . n, n the outward normal, clamped at 0.
+    HalfSpacing,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallPressure {
+    /// Wall particles are PPE unknowns (docs/method.md).
+    Ppe,
+    /// Wall pressure from the neighbouring fluid plus rho g dy (a hydrostatic Neumann condition).
+    Extrapolated,
+    /// The extrapolation centred on the wall particle's mirror point across the wall surface, over
+    /// 1.5 l0, so each wall row takes the pressure of the fluid row it mirrors (docs/stability.md).
+    Mirror,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShiftingModel {
+    /// No shift beyond the `shifting` coefficient.
+    #[default]
+    None,
+    /// Lind et al. (2012) with Skillen et al.'s (2013) velocity-scaled coefficient and the normal
+    /// component removed near the free surface.
+    Lind,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CollisionModel {
+    /// Koshizuka's inelastic collisions at `collision_distance` (restitution 0.2).
+    #[default]
+    Inelastic,
+    /// Tsuruta et al. (2013): a pairwise, momentum-conserving repulsion below ds_alpha l0.
+    DynamicStabilization,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ListRebuild {
+    /// Rebuild when a particle may have moved half the skin since the last build (crate::mps::verlet).
+    #[default]
+    Skin,
+    /// Rebuild at the start of every step.
+    EveryStep,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialGuess {
+    /// Start each PPE solve from the previous step's pressure.
+    Previous,
+    /// Start from zero.
+    Zero,
+}
+
+pub(super) fn default_gradient() -> GradientModel {
+    GradientModel::Koshizuka
+}
+pub(super) fn default_wall_pressure() -> WallPressure {
+    WallPressure::Extrapolated
+}
+pub(super) fn default_guess() -> InitialGuess {
+    InitialGuess::Previous
+}

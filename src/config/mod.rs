@@ -8,3 +8,4 @@ pub mod footprint;
 pub mod keys;
 pub mod probes;
 pub mod schemes;
+mod validate;

@@ -103,6 +103,10 @@ pub fn restore_roll(m: &mut Motion, s: [f64; 3]) {
     }
 }
 
+/// Keys a restart may change because they change only the cost: the lists are in id order and every
+/// operator tests the distance again, so a run continues bitwise with another skin.
+const COST_ONLY: [&str; 2] = ["numerics.skin", "numerics.list_rebuild"];
+
 /// The case keys a checkpoint must agree on, flattened to `key.path = value`: everything but the title,
 /// the end time and the output keys that do not change the series (directory, snapshot and checkpoint
 /// intervals, snapshot fields), which a restart may change.
@@ -519,6 +523,7 @@ fn read_local(domain: &Domain, path: &Path, case: &Case) -> Result<Restored, Che
     for k in ours
         .keys()
         .chain(theirs.keys().filter(|k| !ours.contains_key(*k)))
+        .filter(|k| !COST_ONLY.contains(&k.as_str()))
     {
         let (a, b) = (ours.get(k), theirs.get(k));
         // A key newer than the checkpoint matches when this case leaves it at its default.

@@ -138,7 +138,7 @@ impl<'a> Run<'a> {
     }
 
     /// The time step from the policy, at most `cap` (a retried step), the same on every rank, cut to
-    /// land on the end time.
+    /// land on the end time ([`land_on_end`]).
     fn next_dt(&mut self, cap: f64) -> Result<f64, SimError> {
         let case = self.case;
         let mut dt = case.numerics.dt;
@@ -151,7 +151,7 @@ impl<'a> Run<'a> {
             };
             self.clock.dt_controller.last_dt = dt;
         }
-        Ok(dt.min(case.numerics.end_time - self.clock.t).max(1e-12))
+        Ok(land_on_end(dt, case.numerics.end_time - self.clock.t))
     }
 
     /// Test-only (MPS_INJECT_FAULT=dt): one particle at 1e6 m/s on the injecting rank; every rank takes
@@ -213,4 +213,51 @@ fn fastest_particle(fluid: &Option<Fluid>, domain: &Domain) -> Option<fault::Loc
             .max_by(|a, b| a.0.total_cmp(&b.0))
     });
     fault::global_argmax(domain, local)
+}
+
+/// The step `dt` cut so the run lands on the end time, `left` seconds away. A whole number of steps
+/// left keeps dt. Otherwise, within the last ten steps, the rest is split into equal steps, each at
+/// least 0.9 dt, rather than full steps and a short remainder: a step much shorter than the one before
+/// kicks the fluid, since the density-error part of the PPE source, (n0 - n*) / (n0 dt^2), answers the
+/// error the longer steps left with a pressure that grows as 1/dt^2 (docs/stability.md, "The last
+/// step").
+fn land_on_end(dt: f64, left: f64) -> f64 {
+    let steps = left / dt;
+    let whole = steps.round();
+    let dt = if (steps - whole).abs() <= 1e-9 * steps.max(1.0) {
+        if whole <= 1.0 {
+            left
+        } else {
+            dt
+        }
+    } else if steps < 10.0 {
+        left / steps.ceil()
+    } else {
+        dt
+    };
+    dt.max(1e-12)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::land_on_end;
+
+    #[test]
+    fn the_last_steps_land_on_the_end_time_without_a_short_remainder() {
+        // 9.5 steps left: ten equal steps of 0.95 dt.
+        let (dt, mut t, end) = (1.0e-3, 0.0, 9.5e-3);
+        let mut steps = Vec::new();
+        while t < end {
+            let h = land_on_end(dt, end - t);
+            steps.push(h);
+            t += h;
+        }
+        assert!((t - end).abs() < 1e-15, "lands on {t}");
+        assert_eq!(steps.len(), 10);
+        assert!(steps.iter().all(|&h| h >= 0.9 * dt), "{steps:?}");
+        // A whole number of steps left keeps the step as it is.
+        assert_eq!(land_on_end(dt, 3.0 * dt), dt);
+        assert_eq!(land_on_end(dt, dt), dt);
+        assert_eq!(land_on_end(dt, 12.5 * dt), dt);
+    }
 }

@@ -59,22 +59,34 @@ pub struct ShiftConstants {
     pub coef: LindShift,
 }
 
+/// A neighbour within re kept by the first pass of [`lind_shift_of`] for the second: j, r_ij, W, r^2.
+pub type ShiftPair = (u32, Vec3, f64, f64);
+
 /// The shift dr_i and the velocity correction du_i = (grad u)_i . dr_i of fluid particle i over its
-/// candidate neighbours `js` (module doc). Zero for a splash particle (n < n0/2).
-pub fn lind_shift_of(f: &ShiftFields, c: &ShiftConstants, i: usize, js: &[u32]) -> (Vec3, Vec3) {
+/// candidate neighbours `js` (module doc). Zero for a splash particle (n < n0/2). `pairs` is scratch
+/// space, reused from particle to particle.
+pub fn lind_shift_of(
+    f: &ShiftFields,
+    c: &ShiftConstants,
+    i: usize,
+    js: &[u32],
+    pairs: &mut Vec<ShiftPair>,
+) -> (Vec3, Vec3) {
     let pi = f.pos[i];
     let d_over_n0 = c.dim as f64 / c.n0;
     let (mut n, mut grad_c) = (0.0, Vec3::zeros());
     let band2 = c.re * c.re;
     let mut nearest_surface: Option<(f64, usize)> = None;
+    pairs.clear();
     for &j in js {
-        let j = j as usize;
-        let rij = f.pos[j] - pi;
+        let rij = f.pos[j as usize] - pi;
         let r2 = rij.norm_squared();
         let w = kernel(r2.sqrt(), c.re);
         if w <= 0.0 || r2 == 0.0 {
             continue;
         }
+        pairs.push((j, rij, w, r2));
+        let j = j as usize;
         n += w;
         grad_c += rij * (w / r2);
         if f.kind[j] == Kind::Fluid
@@ -111,15 +123,8 @@ pub fn lind_shift_of(f: &ShiftFields, c: &ShiftConstants, i: usize, js: &[u32]) 
         dr *= cap / m;
     }
     let mut du = Vec3::zeros();
-    for &j in js {
-        let j = j as usize;
-        let rij = f.pos[j] - pi;
-        let r2 = rij.norm_squared();
-        let w = kernel(r2.sqrt(), c.re);
-        if w <= 0.0 || r2 == 0.0 {
-            continue;
-        }
-        du += (f.vel[j] - f.vel[i]) * (rij.dot(&dr) * w / r2);
+    for &(j, rij, w, r2) in pairs.iter() {
+        du += (f.vel[j as usize] - f.vel[i]) * (rij.dot(&dr) * w / r2);
     }
     (dr, du * d_over_n0)
 }
@@ -168,10 +173,11 @@ impl Fluid<'_> {
             surface: &self.surface,
             asymmetry: &self.asymmetry,
         };
+        let mut pairs = Vec::new();
         let moves: Vec<(Vec3, Vec3)> = (0..n_owned)
             .map(|i| {
                 if f.kind[i] == Kind::Fluid {
-                    lind_shift_of(&f, &c, i, self.nbrs.of(i))
+                    lind_shift_of(&f, &c, i, self.nbrs.of(i), &mut pairs)
                 } else {
                     (Vec3::zeros(), Vec3::zeros())
                 }
@@ -256,9 +262,9 @@ mod tests {
                 surface: &plain,
                 asymmetry: &asymmetry,
             };
-            let (dr_plain, _) = lind_shift_of(&f_plain, &c, i, list.of(i));
+            let (dr_plain, _) = lind_shift_of(&f_plain, &c, i, list.of(i), &mut Vec::new());
             assert!(dr_plain.norm() > 1e-5 * l0, "row {row}: {dr_plain:?}");
-            let (dr, du) = lind_shift_of(&f, &c, i, list.of(i));
+            let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut Vec::new());
             assert!(dr.norm() < 1e-12 * l0, "row {row}: {dr:?}");
             assert!(du.norm() < 1e-12, "row {row}: {du:?}");
         }
@@ -285,7 +291,7 @@ mod tests {
             surface: &surface,
             asymmetry: &asymmetry,
         };
-        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i));
+        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut Vec::new());
         assert!(dr.x < 0.0, "{dr:?}");
         assert!(dr.y.abs() < 1e-12 * l0, "{dr:?}");
         assert!(dr.norm() <= MAX_SHIFT * l0 * (1.0 + 1e-12));

@@ -20,10 +20,57 @@ pub struct NeighborList {
     pub radius: f64,
     // Scratch buffers, kept to avoid allocation per step.
     cell_of: Vec<u32>,
-    cell_start: Vec<u32>,
-    sorted: Vec<u32>,
+    all: Cells,
+    narrow: Cells,
     by_key: Vec<u32>,
     rank: Vec<u32>,
+}
+
+/// Candidates binned in a grid: those of cell c are `sorted[cell_start[c]..cell_start[c + 1]]`.
+#[derive(Debug, Default, Clone)]
+struct Cells {
+    grid: Option<Grid>,
+    cell_start: Vec<u32>,
+    sorted: Vec<u32>,
+}
+
+impl Cells {
+    /// Bins the points with `include(i)` in cells of `cell` (`cell_of` scratch).
+    fn bin(
+        &mut self,
+        pos: &[Vec3],
+        include: impl Fn(usize) -> bool,
+        cell: f64,
+        dim: usize,
+        cell_of: &mut Vec<u32>,
+    ) {
+        let grid = Grid::covering(pos, &include, cell, dim);
+        let (n, nc) = (pos.len(), grid.n_cells());
+        cell_of.clear();
+        cell_of.resize(n, u32::MAX);
+        self.cell_start.clear();
+        self.cell_start.resize(nc + 1, 0);
+        for (i, p) in pos.iter().enumerate() {
+            if include(i) {
+                let c = grid.index(grid.coords(p)) as u32;
+                cell_of[i] = c;
+                self.cell_start[c as usize + 1] += 1;
+            }
+        }
+        for c in 0..nc {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.sorted.clear();
+        self.sorted.resize(self.cell_start[nc] as usize, 0);
+        let mut fill: Vec<u32> = self.cell_start[..nc].to_vec();
+        for (i, &c) in cell_of.iter().enumerate() {
+            if c != u32::MAX {
+                self.sorted[fill[c as usize] as usize] = i as u32;
+                fill[c as usize] += 1;
+            }
+        }
+        self.grid = Some(grid);
+    }
 }
 
 /// A uniform grid over a bounding box.
@@ -92,7 +139,16 @@ impl NeighborList {
         radius: f64,
         dim: usize,
     ) {
-        self.build_ordered(pos, candidate, owner, radius, dim, None);
+        self.build_ordered(
+            pos,
+            candidate,
+            owner,
+            |_| false,
+            |_| false,
+            radius,
+            dim,
+            None,
+        );
     }
 
     /// [`NeighborList::build`], each list in increasing `key` of its neighbours (`key[j]`: one distinct
@@ -109,14 +165,53 @@ impl NeighborList {
         dim: usize,
         key: &[u64],
     ) {
-        self.build_ordered(pos, candidate, owner, radius, dim, Some(key));
+        self.build_ordered(
+            pos,
+            candidate,
+            owner,
+            |_| false,
+            |_| false,
+            radius,
+            dim,
+            Some(key),
+        );
     }
 
+    /// [`NeighborList::build_in_key_order`], except that the owners with `narrow_owner(i)` get only
+    /// the candidates with `narrow_candidate(j)` too: each such list is the subsequence of those
+    /// candidates of the list it would have had, in the same order.
+    #[allow(clippy::too_many_arguments)]
+    pub fn build_in_key_order_narrowed(
+        &mut self,
+        pos: &[Vec3],
+        candidate: impl Fn(usize) -> bool,
+        owner: impl Fn(usize) -> bool,
+        narrow_owner: impl Fn(usize) -> bool,
+        narrow_candidate: impl Fn(usize) -> bool,
+        radius: f64,
+        dim: usize,
+        key: &[u64],
+    ) {
+        self.build_ordered(
+            pos,
+            candidate,
+            owner,
+            narrow_owner,
+            narrow_candidate,
+            radius,
+            dim,
+            Some(key),
+        );
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn build_ordered(
         &mut self,
         pos: &[Vec3],
         candidate: impl Fn(usize) -> bool,
         owner: impl Fn(usize) -> bool,
+        narrow_owner: impl Fn(usize) -> bool,
+        narrow_candidate: impl Fn(usize) -> bool,
         radius: f64,
         dim: usize,
         key: Option<&[u64]>,
@@ -126,33 +221,21 @@ impl NeighborList {
         // Cells of half the radius, scanned two deep: 5^D half-cells cover 1.7x (3D) less volume than
         // 3^D whole ones, so fewer distance tests per particle.
         const SPLIT: usize = 2;
-        let grid = Grid::covering(pos, &candidate, radius / SPLIT as f64, dim);
-        let nc = grid.n_cells();
-        self.cell_of.clear();
-        self.cell_of.resize(n, u32::MAX);
-        self.cell_start.clear();
-        self.cell_start.resize(nc + 1, 0);
-        for (i, p) in pos.iter().enumerate() {
-            if candidate(i) {
-                let c = grid.index(grid.coords(p)) as u32;
-                self.cell_of[i] = c;
-                self.cell_start[c as usize + 1] += 1;
-            }
-        }
-        for c in 0..nc {
-            self.cell_start[c + 1] += self.cell_start[c];
-        }
-        self.sorted.clear();
-        self.sorted.resize(self.cell_start[nc] as usize, 0);
-        {
-            let mut fill: Vec<u32> = self.cell_start[..nc].to_vec();
-            for i in 0..n {
-                let c = self.cell_of[i];
-                if c != u32::MAX {
-                    self.sorted[fill[c as usize] as usize] = i as u32;
-                    fill[c as usize] += 1;
-                }
-            }
+        let cell = radius / SPLIT as f64;
+        let (mut all, mut narrow) = (
+            std::mem::take(&mut self.all),
+            std::mem::take(&mut self.narrow),
+        );
+        all.bin(pos, &candidate, cell, dim, &mut self.cell_of);
+        let any_narrow = (0..n).any(|i| owner(i) && narrow_owner(i));
+        if any_narrow {
+            narrow.bin(
+                pos,
+                |i| candidate(i) && narrow_candidate(i),
+                cell,
+                dim,
+                &mut self.cell_of,
+            );
         }
         // With a key, a list is filled with its neighbours' ranks in key order (u32, cheaper to sort than
         // the keys), sorted while it is still in cache, and mapped back to indices.
@@ -182,6 +265,15 @@ impl NeighborList {
             if owner(i) {
                 let first = self.idx.len();
                 let pi = pos[i];
+                let cells = if any_narrow && narrow_owner(i) {
+                    &narrow
+                } else {
+                    &all
+                };
+                let Some(grid) = &cells.grid else {
+                    self.start.push(self.idx.len() as u32);
+                    continue;
+                };
                 let c = grid.coords(&pi);
                 for dz in -zr..=zr {
                     let z = c[2] as isize + dz;
@@ -197,10 +289,10 @@ impl NeighborList {
                         let x1 = (c[0] + SPLIT).min(grid.dims[0] - 1);
                         let row = grid.index([0, y as usize, z as usize]);
                         let (s, e) = (
-                            self.cell_start[row + x0] as usize,
-                            self.cell_start[row + x1 + 1] as usize,
+                            cells.cell_start[row + x0] as usize,
+                            cells.cell_start[row + x1 + 1] as usize,
                         );
-                        for &j in &self.sorted[s..e] {
+                        for &j in &cells.sorted[s..e] {
                             if j as usize != i && (pos[j as usize] - pi).norm_squared() < r2 {
                                 self.idx.push(if ordered { rank[j as usize] } else { j });
                             }
@@ -218,6 +310,7 @@ impl NeighborList {
             self.start.push(self.idx.len() as u32);
         }
         (self.by_key, self.rank) = (by_key, rank);
+        (self.all, self.narrow) = (all, narrow);
     }
 
     #[inline]
@@ -304,6 +397,52 @@ mod tests {
             assert!(ka.windows(2).all(|w| w[0] < w[1]), "particle {i}: {ka:?}");
             assert_eq!(ka, kb, "particle {i}");
         }
+    }
+    /// A narrowed owner's list is its full list with the other candidates taken out, in the same
+    /// order, and every other owner's list is unchanged: the sums over the kept candidates are the
+    /// same to the bit.
+    #[test]
+    fn narrowed_lists_are_subsequences() {
+        let mut s = 777u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pos: Vec<Vec3> = (0..1500)
+            .map(|_| Vec3::new(rnd() * 0.3, rnd() * 0.2, rnd() * 0.1))
+            .collect();
+        let key: Vec<u64> = (0..pos.len() as u64).map(|k| (k * 7919) % 4001).collect();
+        let (narrow_owner, narrow_cand) = (|i: usize| i % 4 == 1, |j: usize| j % 3 == 0);
+        let (mut full, mut cut) = (NeighborList::default(), NeighborList::default());
+        let r = 0.03;
+        full.build_in_key_order(&pos, |i| i % 5 != 0, |i| i % 2 == 1, r, 3, &key);
+        cut.build_in_key_order_narrowed(
+            &pos,
+            |i| i % 5 != 0,
+            |i| i % 2 == 1,
+            narrow_owner,
+            narrow_cand,
+            r,
+            3,
+            &key,
+        );
+        let mut narrowed = 0;
+        for i in 0..pos.len() {
+            let want: Vec<u32> = if narrow_owner(i) {
+                narrowed += 1;
+                full.of(i)
+                    .iter()
+                    .copied()
+                    .filter(|&j| narrow_cand(j as usize))
+                    .collect()
+            } else {
+                full.of(i).to_vec()
+            };
+            assert_eq!(cut.of(i), &want[..], "particle {i}");
+        }
+        assert!(narrowed > 0 && cut.pairs() < full.pairs());
     }
 }
 

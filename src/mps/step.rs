@@ -262,7 +262,8 @@ pub struct Fluid<'p> {
     pub layers: BoundaryLayers,
     pub tank: TankBox,
     pub p: Particles,
-    /// Number density at r*, per local particle.
+    /// Number density at r*, per local particle (a wall's over its fluid neighbours alone unless walls
+    /// solve the PPE: see [`Fluid::build_lists`]).
     pub number_density: Vec<f64>,
     /// Free-surface flag (Dirichlet P = 0), per local particle.
     pub surface: Vec<bool>,
@@ -472,10 +473,17 @@ impl<'p> Fluid<'p> {
         let cell = re_max + self.params.skin;
         self.mark_scene(cell);
         let (scene, kind, n_owned) = (&self.in_scene, &self.p.kind, self.p.n_owned);
-        self.nbrs.build_in_key_order(
+        // With extrapolated wall pressure a wall's list serves only sums over its fluid neighbours
+        // (touches_fluid, the extrapolation, the mirror point): it holds those alone. Its number
+        // density, asymmetry and surface flag then count fluid neighbours only; nothing of the step
+        // reads them (walls are Neumann in the PPE, the shift and the surface count take fluid's).
+        let wall_ppe = self.params.wall_ppe;
+        self.nbrs.build_in_key_order_narrowed(
             &self.p.pos,
             |i| scene[i],
             |i| i < n_owned && scene[i] && kind[i] != Kind::Dummy,
+            |i| !wall_ppe && kind[i] == Kind::Wall,
+            |j| kind[j] == Kind::Fluid,
             cell,
             self.params.dim,
             &self.p.id,

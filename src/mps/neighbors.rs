@@ -26,16 +26,21 @@ pub struct NeighborList {
     rank: Vec<u32>,
 }
 
-/// Candidates binned in a grid: those of cell c are `sorted[cell_start[c]..cell_start[c + 1]]`.
+/// Candidates binned in a grid: those of cell c are `sorted[cell_start[c]..cell_start[c + 1]]`, with
+/// their positions in `at` and what a list stores of them in `tag`, in the same order (the scan then
+/// reads memory in sequence).
 #[derive(Debug, Default, Clone)]
 struct Cells {
     grid: Option<Grid>,
     cell_start: Vec<u32>,
     sorted: Vec<u32>,
+    at: Vec<Vec3>,
+    tag: Vec<u32>,
 }
 
 impl Cells {
-    /// Bins the points with `include(i)` in cells of `cell` (`cell_of` scratch).
+    /// Bins the points with `include(i)` in cells of `cell` (`cell_of` scratch); a list will store
+    /// `rank[i]` of a neighbour i, or i without ranks.
     fn bin(
         &mut self,
         pos: &[Vec3],
@@ -43,6 +48,7 @@ impl Cells {
         cell: f64,
         dim: usize,
         cell_of: &mut Vec<u32>,
+        rank: Option<&[u32]>,
     ) {
         let grid = Grid::covering(pos, &include, cell, dim);
         let (n, nc) = (pos.len(), grid.n_cells());
@@ -68,6 +74,15 @@ impl Cells {
                 self.sorted[fill[c as usize] as usize] = i as u32;
                 fill[c as usize] += 1;
             }
+        }
+        self.at.clear();
+        self.at.extend(self.sorted.iter().map(|&j| pos[j as usize]));
+        self.tag.clear();
+        match rank {
+            Some(rank) => self
+                .tag
+                .extend(self.sorted.iter().map(|&j| rank[j as usize])),
+            None => self.tag.extend_from_slice(&self.sorted),
         }
         self.grid = Some(grid);
     }
@@ -222,21 +237,6 @@ impl NeighborList {
         // 3^D whole ones, so fewer distance tests per particle.
         const SPLIT: usize = 2;
         let cell = radius / SPLIT as f64;
-        let (mut all, mut narrow) = (
-            std::mem::take(&mut self.all),
-            std::mem::take(&mut self.narrow),
-        );
-        all.bin(pos, &candidate, cell, dim, &mut self.cell_of);
-        let any_narrow = (0..n).any(|i| owner(i) && narrow_owner(i));
-        if any_narrow {
-            narrow.bin(
-                pos,
-                |i| candidate(i) && narrow_candidate(i),
-                cell,
-                dim,
-                &mut self.cell_of,
-            );
-        }
         // With a key, a list is filled with its neighbours' ranks in key order (u32, cheaper to sort than
         // the keys), sorted while it is still in cache, and mapped back to indices.
         let (mut by_key, mut rank) = (
@@ -254,6 +254,23 @@ impl NeighborList {
             }
         }
         let ordered = key.is_some();
+        let ranks = ordered.then_some(&rank[..]);
+        let (mut all, mut narrow) = (
+            std::mem::take(&mut self.all),
+            std::mem::take(&mut self.narrow),
+        );
+        all.bin(pos, &candidate, cell, dim, &mut self.cell_of, ranks);
+        let any_narrow = (0..n).any(|i| owner(i) && narrow_owner(i));
+        if any_narrow {
+            narrow.bin(
+                pos,
+                |i| candidate(i) && narrow_candidate(i),
+                cell,
+                dim,
+                &mut self.cell_of,
+                ranks,
+            );
+        }
         let r2 = radius * radius;
         self.start.clear();
         self.start.reserve(n + 1);
@@ -292,9 +309,13 @@ impl NeighborList {
                             cells.cell_start[row + x0] as usize,
                             cells.cell_start[row + x1 + 1] as usize,
                         );
-                        for &j in &cells.sorted[s..e] {
-                            if j as usize != i && (pos[j as usize] - pi).norm_squared() < r2 {
-                                self.idx.push(if ordered { rank[j as usize] } else { j });
+                        let hits = cells.sorted[s..e]
+                            .iter()
+                            .zip(&cells.at[s..e])
+                            .zip(&cells.tag[s..e]);
+                        for ((&j, pj), &tag) in hits {
+                            if j as usize != i && (pj - pi).norm_squared() < r2 {
+                                self.idx.push(tag);
                             }
                         }
                     }

@@ -24,6 +24,34 @@ pub struct NeighborList {
     narrow: Cells,
     by_key: Vec<u32>,
     rank: Vec<u32>,
+    slot: Vec<u32>,
+}
+
+/// `by_key`: the indices 0..key.len() in increasing key (distinct keys). Global ids are dense, so
+/// they are placed by direct addressing when their span is a few times their number; otherwise (or on a
+/// repeated key) sorted.
+fn order_by_key(key: &[u64], by_key: &mut Vec<u32>, slot: &mut Vec<u32>) {
+    let n = key.len();
+    by_key.clear();
+    let (lo, hi) = key
+        .iter()
+        .fold((u64::MAX, 0), |(lo, hi), &k| (lo.min(k), hi.max(k)));
+    if n > 0 && hi - lo < 4 * n as u64 + 64 {
+        slot.clear();
+        slot.resize((hi - lo) as usize + 1, u32::MAX);
+        let mut distinct = true;
+        for (j, &k) in key.iter().enumerate() {
+            let s = &mut slot[(k - lo) as usize];
+            distinct &= *s == u32::MAX;
+            *s = j as u32;
+        }
+        if distinct {
+            by_key.extend(slot.iter().copied().filter(|&j| j != u32::MAX));
+            return;
+        }
+    }
+    by_key.extend(0..n as u32);
+    by_key.sort_unstable_by_key(|&j| key[j as usize]);
 }
 
 /// Candidates binned in a grid: those of cell c are `sorted[cell_start[c]..cell_start[c + 1]]`, with
@@ -246,8 +274,7 @@ impl NeighborList {
         by_key.clear();
         rank.clear();
         if let Some(key) = key {
-            by_key.extend(0..n as u32);
-            by_key.sort_unstable_by_key(|&j| key[j as usize]);
+            order_by_key(&key[..n], &mut by_key, &mut self.slot);
             rank.resize(n, 0);
             for (r, &j) in by_key.iter().enumerate() {
                 rank[j as usize] = r as u32;
@@ -419,6 +446,26 @@ mod tests {
             assert_eq!(ka, kb, "particle {i}");
         }
     }
+    /// The key order by direct addressing (dense keys) is the order of a sort, and a repeated key falls
+    /// back to the sort.
+    #[test]
+    fn key_order_matches_a_sort() {
+        let (mut got, mut slot) = (Vec::new(), Vec::new());
+        let dense: Vec<u64> = (0..500u64).map(|k| 1000 + (k * 7919) % 1500).collect();
+        let sparse: Vec<u64> = (0..500u64).map(|k| (k * 7919) % 4001 * 1_000_003).collect();
+        let repeated: Vec<u64> = (0..500u64).map(|k| 1000 + k / 2).collect();
+        for key in [dense, sparse, repeated, vec![], vec![5]] {
+            order_by_key(&key, &mut got, &mut slot);
+            let mut want: Vec<u32> = (0..key.len() as u32).collect();
+            want.sort_by_key(|&j| (key[j as usize], j));
+            let keys = |v: &[u32]| v.iter().map(|&j| key[j as usize]).collect::<Vec<_>>();
+            assert_eq!(keys(&got), keys(&want));
+            let mut seen = got.clone();
+            seen.sort_unstable();
+            assert_eq!(seen, (0..key.len() as u32).collect::<Vec<_>>());
+        }
+    }
+
     /// A narrowed owner's list is its full list with the other candidates taken out, in the same
     /// order, and every other owner's list is unchanged: the sums over the kept candidates are the
     /// same to the bit.

@@ -3,7 +3,7 @@
 //! fluid: the extrapolated wall pressure and the fluid's moment on the walls.
 
 use crate::base::geometry::{Pose, Vec3};
-use crate::mps::operators::{gradient, kernel};
+use crate::mps::operators::{gradient, kernel_of_r2};
 use crate::mps::step::{Fluid, StepReport};
 use crate::particles::Kind;
 use crate::solver::stages::Timed;
@@ -146,7 +146,7 @@ impl Fluid<'_> {
             if self.p.kind[j] != Kind::Fluid || (self.p.pos[j] - rw).norm_squared() >= re2 {
                 continue;
             }
-            let w = kernel((self.p.pos[j] - rm).norm(), radius);
+            let w = kernel_of_r2((self.p.pos[j] - rm).norm_squared(), radius);
             num += w * (self.p.pressure[j] + body_force.dot(&(rw - self.p.pos[j])));
             den += w;
         }
@@ -179,7 +179,7 @@ impl Fluid<'_> {
             if self.p.kind[j] != Kind::Fluid {
                 continue;
             }
-            let w = kernel((self.p.pos[j] - at).norm(), self.lap.re);
+            let w = kernel_of_r2((self.p.pos[j] - at).norm_squared(), self.lap.re);
             num += w * (self.p.pressure[j] + body_force.dot(&(at - self.p.pos[j])));
             den += w;
         }

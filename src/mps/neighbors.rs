@@ -525,8 +525,15 @@ pub struct WeightedList {
 }
 
 impl WeightedList {
-    /// Keeps the pairs of `list` with a positive `weight(r)`, evaluated at `pos`.
-    pub fn filter(&mut self, list: &NeighborList, pos: &[Vec3], weight: impl Fn(f64) -> f64) {
+    /// Keeps the pairs of `list` with a positive `weight(r)`, evaluated at `pos`; `weight` is 0 from
+    /// `support` on (the pairs clearly beyond it are not evaluated).
+    pub fn filter(
+        &mut self,
+        list: &NeighborList,
+        pos: &[Vec3],
+        support: f64,
+        weight: impl Fn(f64) -> f64,
+    ) {
         let n = list.start.len().saturating_sub(1);
         self.start.clear();
         self.start.reserve(n + 1);
@@ -536,7 +543,11 @@ impl WeightedList {
         for i in 0..n {
             let pi = pos[i];
             for &j in list.of(i) {
-                let w = weight((pos[j as usize] - pi).norm());
+                let r2 = (pos[j as usize] - pi).norm_squared();
+                if crate::mps::operators::clearly_beyond(r2, support) {
+                    continue;
+                }
+                let w = weight(r2.sqrt());
                 if w > 0.0 {
                     self.idx.push(j);
                     self.w.push(w);

@@ -15,6 +15,27 @@ pub fn kernel(r: f64, re: f64) -> f64 {
     }
 }
 
+/// Relative margin over re^2 beyond which [`kernel_of_r2`] returns 0 without the square root: far above
+/// the round-off of r^2 and re^2, so sqrt(r^2) >= re there for sure.
+const BEYOND_RE2: f64 = 1.0 + 1e-12;
+
+/// `kernel(r2.sqrt(), re)`, to the bit: 0 without the square root where r2 is clearly beyond re^2.
+#[inline]
+pub fn kernel_of_r2(r2: f64, re: f64) -> f64 {
+    if r2 > re * re * BEYOND_RE2 {
+        0.0
+    } else {
+        kernel(r2.sqrt(), re)
+    }
+}
+
+/// True when r2 is clearly beyond r^2 (then sqrt(r2) >= r for sure), so a test `sqrt(r2) >= r` may skip
+/// the square root.
+#[inline]
+pub fn clearly_beyond(r2: f64, r: f64) -> bool {
+    r2 > r * r * BEYOND_RE2
+}
+
 /// Constants of a full, ideal square (2D) or cubic (3D) lattice of spacing l0, particle itself excluded.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LatticeConstants {
@@ -208,7 +229,7 @@ pub fn laplacian_sum(pos: &[Vec3], u: &[Vec3], i: usize, nbrs: &[u32], re: f64) 
     let mut s = Vec3::zeros();
     for &j in nbrs {
         let j = j as usize;
-        let w = kernel((pos[j] - pi).norm(), re);
+        let w = kernel_of_r2((pos[j] - pi).norm_squared(), re);
         if w > 0.0 {
             s += (u[j] - ui) * w;
         }
@@ -265,7 +286,7 @@ mod operator_tests {
         let mut nl = NeighborList::default();
         nl.build(pos, |_| true, |k| k == i, re, dim);
         let mut near = WeightedList::default();
-        near.filter(&nl, pos, |r| kernel(r, re));
+        near.filter(&nl, pos, re, |r| kernel(r, re));
         (nl, near)
     }
 

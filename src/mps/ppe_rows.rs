@@ -8,7 +8,7 @@
 
 use crate::base::geometry::Vec3;
 use crate::mps::fault;
-use crate::mps::operators::{divergence, kernel};
+use crate::mps::operators::{divergence, kernel_of_r2};
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
@@ -124,7 +124,7 @@ pub fn build_row(
         if role == PpeRole::Neumann {
             continue;
         }
-        let wl = kernel((d.pos[j] - pi).norm(), c.re_lap);
+        let wl = kernel_of_r2((d.pos[j] - pi).norm_squared(), c.re_lap);
         if wl > 0.0 {
             let a = c.lap_factor * wl;
             diag += a;

@@ -19,7 +19,7 @@
 //! and PPE recompute it.
 
 use crate::base::geometry::Vec3;
-use crate::mps::operators::kernel;
+use crate::mps::operators::kernel_of_r2;
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
@@ -81,7 +81,7 @@ pub fn lind_shift_of(
     for &j in js {
         let rij = f.pos[j as usize] - pi;
         let r2 = rij.norm_squared();
-        let w = kernel(r2.sqrt(), c.re);
+        let w = kernel_of_r2(r2, c.re);
         if w <= 0.0 || r2 == 0.0 {
             continue;
         }

@@ -16,7 +16,7 @@
 //! moves, so the outcome does not depend on the particle order or the partition.
 
 use crate::base::geometry::Vec3;
-use crate::mps::operators::kernel;
+use crate::mps::operators::{clearly_beyond, kernel};
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
@@ -52,7 +52,11 @@ pub fn ds_velocity_change(
     for &j in js {
         let j = j as usize;
         let rij = pos[j] - pi;
-        let r = rij.norm();
+        let r2 = rij.norm_squared();
+        if clearly_beyond(r2, l_ds) {
+            continue;
+        }
+        let r = r2.sqrt();
         if r >= l_ds || r == 0.0 {
             continue;
         }

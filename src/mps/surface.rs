@@ -81,7 +81,7 @@ impl Fluid<'_> {
         self.asymmetry.resize(n_local, Vec3::zeros());
         let re_nd = self.nd.re;
         self.near
-            .filter(&self.nbrs, &self.p.pos, |r| kernel(r, re_nd));
+            .filter(&self.nbrs, &self.p.pos, re_nd, |r| kernel(r, re_nd));
         let test = SurfaceTest::new(&self.nd, self.params.alpha, self.params.beta);
         let d_over_n0 = self.params.dim as f64 / self.nd.n0;
         let lap_re2 = self.lap.re * self.lap.re;
@@ -192,7 +192,7 @@ mod tests {
         let mut nl = NeighborList::default();
         nl.build(pos, |_| true, |_| true, nd.re, 2);
         let mut near = WeightedList::default();
-        near.filter(&nl, pos, |r| kernel(r, nd.re));
+        near.filter(&nl, pos, nd.re, |r| kernel(r, nd.re));
         let test = SurfaceTest::new(&nd, 0.9, 0.8);
         (0..pos.len())
             .map(|i| {

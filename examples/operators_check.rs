@@ -75,7 +75,7 @@ fn evaluate(
     );
     // The step's pairs within the number-density radius, with their weights.
     let mut near = WeightedList::default();
-    near.filter(&nl, &p.pos, |r| kernel(r, nd.re));
+    near.filter(&nl, &p.pos, nd.re, |r| kernel(r, nd.re));
     let d_over_n0 = dim as f64 / nd.n0;
     let mut e = Eval {
         n: Vec::with_capacity(count),

@@ -305,10 +305,9 @@ impl NeighborList {
         self.idx.clear();
         let reach = SPLIT as isize;
         let (zr, yr) = (if dim == 3 { reach } else { 0 }, reach);
-        for i in 0..n {
+        for (i, &pi) in pos.iter().enumerate() {
             if owner(i) {
                 let first = self.idx.len();
-                let pi = pos[i];
                 let cells = if any_narrow && narrow_owner(i) {
                     &narrow
                 } else {
@@ -482,7 +481,7 @@ mod tests {
             .map(|_| Vec3::new(rnd() * 0.3, rnd() * 0.2, rnd() * 0.1))
             .collect();
         let key: Vec<u64> = (0..pos.len() as u64).map(|k| (k * 7919) % 4001).collect();
-        let (narrow_owner, narrow_cand) = (|i: usize| i % 4 == 1, |j: usize| j % 3 == 0);
+        let (narrow_owner, narrow_cand) = (|i: usize| i % 4 == 1, |j: usize| j.is_multiple_of(3));
         let (mut full, mut cut) = (NeighborList::default(), NeighborList::default());
         let r = 0.03;
         full.build_in_key_order(&pos, |i| i % 5 != 0, |i| i % 2 == 1, r, 3, &key);

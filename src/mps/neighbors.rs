@@ -20,10 +20,100 @@ pub struct NeighborList {
     pub radius: f64,
     // Scratch buffers, kept to avoid allocation per step.
     cell_of: Vec<u32>,
-    cell_start: Vec<u32>,
-    sorted: Vec<u32>,
+    all: Cells,
+    narrow: Cells,
     by_key: Vec<u32>,
     rank: Vec<u32>,
+    slot: Vec<u32>,
+}
+
+/// `by_key`: the indices 0..key.len() in increasing key (distinct keys). Global ids are dense, so
+/// they are placed by direct addressing when their span is a few times their number; otherwise (or on a
+/// repeated key) sorted.
+fn order_by_key(key: &[u64], by_key: &mut Vec<u32>, slot: &mut Vec<u32>) {
+    let n = key.len();
+    by_key.clear();
+    let (lo, hi) = key
+        .iter()
+        .fold((u64::MAX, 0), |(lo, hi), &k| (lo.min(k), hi.max(k)));
+    if n > 0 && hi - lo < 4 * n as u64 + 64 {
+        slot.clear();
+        slot.resize((hi - lo) as usize + 1, u32::MAX);
+        let mut distinct = true;
+        for (j, &k) in key.iter().enumerate() {
+            let s = &mut slot[(k - lo) as usize];
+            distinct &= *s == u32::MAX;
+            *s = j as u32;
+        }
+        if distinct {
+            by_key.extend(slot.iter().copied().filter(|&j| j != u32::MAX));
+            return;
+        }
+    }
+    by_key.extend(0..n as u32);
+    by_key.sort_unstable_by_key(|&j| key[j as usize]);
+}
+
+/// Candidates binned in a grid: those of cell c are `sorted[cell_start[c]..cell_start[c + 1]]`, with
+/// their positions in `at` and what a list stores of them in `tag`, in the same order (the scan then
+/// reads memory in sequence).
+#[derive(Debug, Default, Clone)]
+struct Cells {
+    grid: Option<Grid>,
+    cell_start: Vec<u32>,
+    sorted: Vec<u32>,
+    at: Vec<Vec3>,
+    tag: Vec<u32>,
+}
+
+impl Cells {
+    /// Bins the points with `include(i)` in cells of `cell` (`cell_of` scratch); a list will store
+    /// `rank[i]` of a neighbour i, or i without ranks.
+    fn bin(
+        &mut self,
+        pos: &[Vec3],
+        include: impl Fn(usize) -> bool,
+        cell: f64,
+        dim: usize,
+        cell_of: &mut Vec<u32>,
+        rank: Option<&[u32]>,
+    ) {
+        let grid = Grid::covering(pos, &include, cell, dim);
+        let (n, nc) = (pos.len(), grid.n_cells());
+        cell_of.clear();
+        cell_of.resize(n, u32::MAX);
+        self.cell_start.clear();
+        self.cell_start.resize(nc + 1, 0);
+        for (i, p) in pos.iter().enumerate() {
+            if include(i) {
+                let c = grid.index(grid.coords(p)) as u32;
+                cell_of[i] = c;
+                self.cell_start[c as usize + 1] += 1;
+            }
+        }
+        for c in 0..nc {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.sorted.clear();
+        self.sorted.resize(self.cell_start[nc] as usize, 0);
+        let mut fill: Vec<u32> = self.cell_start[..nc].to_vec();
+        for (i, &c) in cell_of.iter().enumerate() {
+            if c != u32::MAX {
+                self.sorted[fill[c as usize] as usize] = i as u32;
+                fill[c as usize] += 1;
+            }
+        }
+        self.at.clear();
+        self.at.extend(self.sorted.iter().map(|&j| pos[j as usize]));
+        self.tag.clear();
+        match rank {
+            Some(rank) => self
+                .tag
+                .extend(self.sorted.iter().map(|&j| rank[j as usize])),
+            None => self.tag.extend_from_slice(&self.sorted),
+        }
+        self.grid = Some(grid);
+    }
 }
 
 /// A uniform grid over a bounding box.
@@ -92,7 +182,16 @@ impl NeighborList {
         radius: f64,
         dim: usize,
     ) {
-        self.build_ordered(pos, candidate, owner, radius, dim, None);
+        self.build_ordered(
+            pos,
+            candidate,
+            owner,
+            |_| false,
+            |_| false,
+            radius,
+            dim,
+            None,
+        );
     }
 
     /// [`NeighborList::build`], each list in increasing `key` of its neighbours (`key[j]`: one distinct
@@ -109,14 +208,53 @@ impl NeighborList {
         dim: usize,
         key: &[u64],
     ) {
-        self.build_ordered(pos, candidate, owner, radius, dim, Some(key));
+        self.build_ordered(
+            pos,
+            candidate,
+            owner,
+            |_| false,
+            |_| false,
+            radius,
+            dim,
+            Some(key),
+        );
     }
 
+    /// [`NeighborList::build_in_key_order`], except that the owners with `narrow_owner(i)` get only
+    /// the candidates with `narrow_candidate(j)` too: each such list is the subsequence of those
+    /// candidates of the list it would have had, in the same order.
+    #[allow(clippy::too_many_arguments)]
+    pub fn build_in_key_order_narrowed(
+        &mut self,
+        pos: &[Vec3],
+        candidate: impl Fn(usize) -> bool,
+        owner: impl Fn(usize) -> bool,
+        narrow_owner: impl Fn(usize) -> bool,
+        narrow_candidate: impl Fn(usize) -> bool,
+        radius: f64,
+        dim: usize,
+        key: &[u64],
+    ) {
+        self.build_ordered(
+            pos,
+            candidate,
+            owner,
+            narrow_owner,
+            narrow_candidate,
+            radius,
+            dim,
+            Some(key),
+        );
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn build_ordered(
         &mut self,
         pos: &[Vec3],
         candidate: impl Fn(usize) -> bool,
         owner: impl Fn(usize) -> bool,
+        narrow_owner: impl Fn(usize) -> bool,
+        narrow_candidate: impl Fn(usize) -> bool,
         radius: f64,
         dim: usize,
         key: Option<&[u64]>,
@@ -126,34 +264,7 @@ impl NeighborList {
         // Cells of half the radius, scanned two deep: 5^D half-cells cover 1.7x (3D) less volume than
         // 3^D whole ones, so fewer distance tests per particle.
         const SPLIT: usize = 2;
-        let grid = Grid::covering(pos, &candidate, radius / SPLIT as f64, dim);
-        let nc = grid.n_cells();
-        self.cell_of.clear();
-        self.cell_of.resize(n, u32::MAX);
-        self.cell_start.clear();
-        self.cell_start.resize(nc + 1, 0);
-        for (i, p) in pos.iter().enumerate() {
-            if candidate(i) {
-                let c = grid.index(grid.coords(p)) as u32;
-                self.cell_of[i] = c;
-                self.cell_start[c as usize + 1] += 1;
-            }
-        }
-        for c in 0..nc {
-            self.cell_start[c + 1] += self.cell_start[c];
-        }
-        self.sorted.clear();
-        self.sorted.resize(self.cell_start[nc] as usize, 0);
-        {
-            let mut fill: Vec<u32> = self.cell_start[..nc].to_vec();
-            for i in 0..n {
-                let c = self.cell_of[i];
-                if c != u32::MAX {
-                    self.sorted[fill[c as usize] as usize] = i as u32;
-                    fill[c as usize] += 1;
-                }
-            }
-        }
+        let cell = radius / SPLIT as f64;
         // With a key, a list is filled with its neighbours' ranks in key order (u32, cheaper to sort than
         // the keys), sorted while it is still in cache, and mapped back to indices.
         let (mut by_key, mut rank) = (
@@ -163,14 +274,30 @@ impl NeighborList {
         by_key.clear();
         rank.clear();
         if let Some(key) = key {
-            by_key.extend(0..n as u32);
-            by_key.sort_unstable_by_key(|&j| key[j as usize]);
+            order_by_key(&key[..n], &mut by_key, &mut self.slot);
             rank.resize(n, 0);
             for (r, &j) in by_key.iter().enumerate() {
                 rank[j as usize] = r as u32;
             }
         }
         let ordered = key.is_some();
+        let ranks = ordered.then_some(&rank[..]);
+        let (mut all, mut narrow) = (
+            std::mem::take(&mut self.all),
+            std::mem::take(&mut self.narrow),
+        );
+        all.bin(pos, &candidate, cell, dim, &mut self.cell_of, ranks);
+        let any_narrow = (0..n).any(|i| owner(i) && narrow_owner(i));
+        if any_narrow {
+            narrow.bin(
+                pos,
+                |i| candidate(i) && narrow_candidate(i),
+                cell,
+                dim,
+                &mut self.cell_of,
+                ranks,
+            );
+        }
         let r2 = radius * radius;
         self.start.clear();
         self.start.reserve(n + 1);
@@ -178,10 +305,18 @@ impl NeighborList {
         self.idx.clear();
         let reach = SPLIT as isize;
         let (zr, yr) = (if dim == 3 { reach } else { 0 }, reach);
-        for i in 0..n {
+        for (i, &pi) in pos.iter().enumerate() {
             if owner(i) {
                 let first = self.idx.len();
-                let pi = pos[i];
+                let cells = if any_narrow && narrow_owner(i) {
+                    &narrow
+                } else {
+                    &all
+                };
+                let Some(grid) = &cells.grid else {
+                    self.start.push(self.idx.len() as u32);
+                    continue;
+                };
                 let c = grid.coords(&pi);
                 for dz in -zr..=zr {
                     let z = c[2] as isize + dz;
@@ -197,12 +332,16 @@ impl NeighborList {
                         let x1 = (c[0] + SPLIT).min(grid.dims[0] - 1);
                         let row = grid.index([0, y as usize, z as usize]);
                         let (s, e) = (
-                            self.cell_start[row + x0] as usize,
-                            self.cell_start[row + x1 + 1] as usize,
+                            cells.cell_start[row + x0] as usize,
+                            cells.cell_start[row + x1 + 1] as usize,
                         );
-                        for &j in &self.sorted[s..e] {
-                            if j as usize != i && (pos[j as usize] - pi).norm_squared() < r2 {
-                                self.idx.push(if ordered { rank[j as usize] } else { j });
+                        let hits = cells.sorted[s..e]
+                            .iter()
+                            .zip(&cells.at[s..e])
+                            .zip(&cells.tag[s..e]);
+                        for ((&j, pj), &tag) in hits {
+                            if j as usize != i && (pj - pi).norm_squared() < r2 {
+                                self.idx.push(tag);
                             }
                         }
                     }
@@ -218,6 +357,7 @@ impl NeighborList {
             self.start.push(self.idx.len() as u32);
         }
         (self.by_key, self.rank) = (by_key, rank);
+        (self.all, self.narrow) = (all, narrow);
     }
 
     #[inline]
@@ -305,6 +445,72 @@ mod tests {
             assert_eq!(ka, kb, "particle {i}");
         }
     }
+    /// The key order by direct addressing (dense keys) is the order of a sort, and a repeated key falls
+    /// back to the sort.
+    #[test]
+    fn key_order_matches_a_sort() {
+        let (mut got, mut slot) = (Vec::new(), Vec::new());
+        let dense: Vec<u64> = (0..500u64).map(|k| 1000 + (k * 7919) % 1500).collect();
+        let sparse: Vec<u64> = (0..500u64).map(|k| (k * 7919) % 4001 * 1_000_003).collect();
+        let repeated: Vec<u64> = (0..500u64).map(|k| 1000 + k / 2).collect();
+        for key in [dense, sparse, repeated, vec![], vec![5]] {
+            order_by_key(&key, &mut got, &mut slot);
+            let mut want: Vec<u32> = (0..key.len() as u32).collect();
+            want.sort_by_key(|&j| (key[j as usize], j));
+            let keys = |v: &[u32]| v.iter().map(|&j| key[j as usize]).collect::<Vec<_>>();
+            assert_eq!(keys(&got), keys(&want));
+            let mut seen = got.clone();
+            seen.sort_unstable();
+            assert_eq!(seen, (0..key.len() as u32).collect::<Vec<_>>());
+        }
+    }
+
+    /// A narrowed owner's list is its full list with the other candidates taken out, in the same
+    /// order, and every other owner's list is unchanged: the sums over the kept candidates are the
+    /// same to the bit.
+    #[test]
+    fn narrowed_lists_are_subsequences() {
+        let mut s = 777u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pos: Vec<Vec3> = (0..1500)
+            .map(|_| Vec3::new(rnd() * 0.3, rnd() * 0.2, rnd() * 0.1))
+            .collect();
+        let key: Vec<u64> = (0..pos.len() as u64).map(|k| (k * 7919) % 4001).collect();
+        let (narrow_owner, narrow_cand) = (|i: usize| i % 4 == 1, |j: usize| j.is_multiple_of(3));
+        let (mut full, mut cut) = (NeighborList::default(), NeighborList::default());
+        let r = 0.03;
+        full.build_in_key_order(&pos, |i| i % 5 != 0, |i| i % 2 == 1, r, 3, &key);
+        cut.build_in_key_order_narrowed(
+            &pos,
+            |i| i % 5 != 0,
+            |i| i % 2 == 1,
+            narrow_owner,
+            narrow_cand,
+            r,
+            3,
+            &key,
+        );
+        let mut narrowed = 0;
+        for i in 0..pos.len() {
+            let want: Vec<u32> = if narrow_owner(i) {
+                narrowed += 1;
+                full.of(i)
+                    .iter()
+                    .copied()
+                    .filter(|&j| narrow_cand(j as usize))
+                    .collect()
+            } else {
+                full.of(i).to_vec()
+            };
+            assert_eq!(cut.of(i), &want[..], "particle {i}");
+        }
+        assert!(narrowed > 0 && cut.pairs() < full.pairs());
+    }
 }
 
 /// The part of a [`NeighborList`] within a smaller radius, with a weight per pair computed once: the
@@ -318,8 +524,15 @@ pub struct WeightedList {
 }
 
 impl WeightedList {
-    /// Keeps the pairs of `list` with a positive `weight(r)`, evaluated at `pos`.
-    pub fn filter(&mut self, list: &NeighborList, pos: &[Vec3], weight: impl Fn(f64) -> f64) {
+    /// Keeps the pairs of `list` with a positive `weight(r)`, evaluated at `pos`; `weight` is 0 from
+    /// `support` on (the pairs clearly beyond it are not evaluated).
+    pub fn filter(
+        &mut self,
+        list: &NeighborList,
+        pos: &[Vec3],
+        support: f64,
+        weight: impl Fn(f64) -> f64,
+    ) {
         let n = list.start.len().saturating_sub(1);
         self.start.clear();
         self.start.reserve(n + 1);
@@ -329,7 +542,11 @@ impl WeightedList {
         for i in 0..n {
             let pi = pos[i];
             for &j in list.of(i) {
-                let w = weight((pos[j as usize] - pi).norm());
+                let r2 = (pos[j as usize] - pi).norm_squared();
+                if crate::mps::operators::clearly_beyond(r2, support) {
+                    continue;
+                }
+                let w = weight(r2.sqrt());
                 if w > 0.0 {
                     self.idx.push(j);
                     self.w.push(w);

@@ -208,7 +208,16 @@ pub fn run<'p>(
 ) -> Result<RunSummary, SimError> {
     let wall0 = Instant::now();
     let mut r = Run::set_up(petsc, world, case, opts)?;
-    let mut progress = Progress::new(r.domain.rank() == 0 && !opts.quiet, case.numerics.end_time);
+    let origin = progress::Sample {
+        t: r.clock.t,
+        step: r.clock.step,
+        ..progress::Sample::default()
+    };
+    let mut progress = Progress::new(
+        r.domain.rank() == 0 && !opts.quiet,
+        case.numerics.end_time,
+        origin,
+    );
     let outcome = r.step_loop(&mut progress);
     progress.finish();
     match outcome {

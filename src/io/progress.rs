@@ -34,16 +34,19 @@ pub struct Rates {
     pub eta_s: f64,
 }
 
-pub fn rates(s: &Sample, end_time: f64, elapsed_s: f64) -> Rates {
+/// `origin`: the sample the run started from (zero, or the checkpoint a restart resumed), so a resumed
+/// run's rates count only the steps it took itself.
+pub fn rates(s: &Sample, origin: &Sample, end_time: f64, elapsed_s: f64) -> Rates {
     let el = elapsed_s.max(1e-9);
-    let (wall_per_sim_s, eta_s) = if s.t > 0.0 {
-        let w = el / s.t;
+    let done = s.t - origin.t;
+    let (wall_per_sim_s, eta_s) = if done > 0.0 {
+        let w = el / done;
         (w, w * (end_time - s.t).max(0.0))
     } else {
         (f64::NAN, f64::NAN)
     };
     Rates {
-        steps_per_s: s.step as f64 / el,
+        steps_per_s: s.step.saturating_sub(origin.step) as f64 / el,
         wall_per_sim_s,
         eta_s,
     }
@@ -65,8 +68,8 @@ pub fn format_duration(s: f64) -> String {
 }
 
 /// The figures after the bar, or the whole plain line without its time prefix.
-pub fn status_text(s: &Sample, end_time: f64, elapsed_s: f64) -> String {
-    let r = rates(s, end_time, elapsed_s);
+pub fn status_text(s: &Sample, origin: &Sample, end_time: f64, elapsed_s: f64) -> String {
+    let r = rates(s, origin, end_time, elapsed_s);
     format!(
         "t = {:.4}/{:.3} s  step {}  {:.1} steps/s  {:.1} s wall per s  ETA {}  PPE its {}  phi {:.3} deg",
         s.t,
@@ -81,8 +84,8 @@ pub fn status_text(s: &Sample, end_time: f64, elapsed_s: f64) -> String {
 }
 
 /// The last line of a finished run.
-pub fn summary_text(s: &Sample, end_time: f64, elapsed_s: f64) -> String {
-    let r = rates(s, end_time, elapsed_s);
+pub fn summary_text(s: &Sample, origin: &Sample, end_time: f64, elapsed_s: f64) -> String {
+    let r = rates(s, origin, end_time, elapsed_s);
     format!(
         "finished: t = {:.4}/{:.3} s, {} steps in {} wall ({:.1} steps/s, {:.1} s wall per simulated s), phi {:.3} deg",
         s.t,
@@ -108,11 +111,13 @@ pub struct Progress {
     start: Instant,
     last_update: Instant,
     last: Sample,
+    origin: Sample,
 }
 
 impl Progress {
-    /// `enabled`: rank 0 and not `--quiet`. The bar is used when stderr is a terminal.
-    pub fn new(enabled: bool, end_time: f64) -> Progress {
+    /// `enabled`: rank 0 and not `--quiet`. The bar is used when stderr is a terminal. `origin`: where
+    /// the run starts (t = 0, or the checkpoint of a restart).
+    pub fn new(enabled: bool, end_time: f64, origin: Sample) -> Progress {
         let mode = if !enabled {
             Mode::Off
         } else if std::io::stderr().is_terminal() {
@@ -135,7 +140,8 @@ impl Progress {
             end_time,
             start: now,
             last_update: now,
-            last: Sample::default(),
+            last: origin,
+            origin,
         }
     }
 
@@ -151,6 +157,7 @@ impl Progress {
                     bar.set_position((s.t * TICKS_PER_S) as u64);
                     bar.set_message(status_text(
                         &s,
+                        &self.origin,
                         self.end_time,
                         self.start.elapsed().as_secs_f64(),
                     ));
@@ -160,7 +167,7 @@ impl Progress {
                 let el = self.start.elapsed().as_secs_f64();
                 if el >= *next_s {
                     *next_s = el + PLAIN_INTERVAL_S;
-                    eprintln!("{}", status_text(&s, self.end_time, el));
+                    eprintln!("{}", status_text(&s, &self.origin, self.end_time, el));
                 }
             }
         }
@@ -169,7 +176,7 @@ impl Progress {
     /// Clears the bar and prints the summary line.
     pub fn finish(mut self) {
         let el = self.start.elapsed().as_secs_f64();
-        let line = summary_text(&self.last, self.end_time, el);
+        let line = summary_text(&self.last, &self.origin, self.end_time, el);
         match std::mem::replace(&mut self.mode, Mode::Off) {
             Mode::Off => {}
             Mode::Bar(bar) => {
@@ -202,18 +209,30 @@ mod tests {
             ppe_iterations: 4,
             phi: 0.1,
         };
-        let r = rates(&s, 2.0, 10.0);
+        let r = rates(&s, &Sample::default(), 2.0, 10.0);
         assert_eq!(r.steps_per_s, 250.0);
         assert_eq!(r.wall_per_sim_s, 20.0);
         assert_eq!(r.eta_s, 30.0);
-        let text = status_text(&s, 2.0, 10.0);
+        let text = status_text(&s, &Sample::default(), 2.0, 10.0);
         assert!(text.contains("t = 0.5000/2.000 s"), "{text}");
         assert!(text.contains("ETA 30s"), "{text}");
         assert!(text.contains("PPE its 4"), "{text}");
         assert!(text.contains("phi 5.730 deg"), "{text}");
         // Before the first step there is no estimate.
-        assert!(rates(&Sample::default(), 1.0, 1.0).eta_s.is_nan());
-        assert!(status_text(&Sample::default(), 1.0, 1.0).contains("ETA ?"));
+        assert!(rates(&Sample::default(), &Sample::default(), 1.0, 1.0)
+            .eta_s
+            .is_nan());
+        assert!(status_text(&Sample::default(), &Sample::default(), 1.0, 1.0).contains("ETA ?"));
+        // A run resumed at t = 0.4 s, step 2000, counts only its own 500 steps and 0.1 s.
+        let origin = Sample {
+            t: 0.4,
+            step: 2000,
+            ..Sample::default()
+        };
+        let r = rates(&s, &origin, 2.0, 10.0);
+        assert_eq!(r.steps_per_s, 50.0);
+        assert!((r.wall_per_sim_s - 100.0).abs() < 1e-9);
+        assert!((r.eta_s - 150.0).abs() < 1e-9);
     }
 
     #[test]

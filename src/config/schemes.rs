@@ -56,6 +56,10 @@ pub enum GradientModel {
     /// (P_j - P_i) times the corrective matrix C_i: exact for a linear field on any particle
     /// arrangement with full support (docs/method.md, "Corrected gradient").
     Corrected,
+    /// `Corrected` where no free-surface particle is within the radius, `CorrectedPmin` near the
+    /// surface, where the truncated support needs the P_min repulsion (docs/method.md, "Corrected
+    /// gradient").
+    CorrectedInterior,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]

@@ -3,7 +3,9 @@
 //! fluid: the extrapolated wall pressure and the fluid's moment on the walls.
 
 use crate::base::geometry::{Pose, Vec3};
+use crate::config::case::GradientModel;
 use crate::mps::operators::{gradient, kernel_of_r2};
+use crate::mps::ppe_rows::PpeRole;
 use crate::mps::step::{Fluid, StepReport};
 use crate::particles::Kind;
 use crate::solver::stages::Timed;
@@ -12,7 +14,8 @@ impl Fluid<'_> {
     /// For each owned fluid particle, with every gradient evaluated at r* (the velocities are stored
     /// first, the positions move after): u^(n+1)_i = u*_i - dt/rho <grad P>_i,
     /// <grad P>_i = D/n0 sum_j (P_j - P_min,i)/r_ij^2 (r_j - r_i) W(r_ij) (Koshizuka, the default) or
-    /// (P_j + P_i) in place of (P_j - P_min,i) (docs/method.md, "Pressure gradient"); then
+    /// (P_j + P_i) in place of (P_j - P_min,i) (docs/method.md, "Pressure gradient"), or a corrected form
+    /// (docs/method.md, "Corrected gradient"); then
     /// r^(n+1)_i = r*_i + dt (u^(n+1)_i - u*_i).
     pub(super) fn correct(&mut self, dt: f64, report: &mut StepReport) {
         let t_ops = Timed::start(&self.stages, |s| s.operators);
@@ -25,6 +28,8 @@ impl Fluid<'_> {
                 continue;
             }
             let (js, ws) = self.near.of(i);
+            let near_surface =
+                prm.gradient == GradientModel::CorrectedInterior && self.touches_surface(i, js);
             let grad = gradient(
                 &self.p.pos,
                 &self.p.pressure,
@@ -32,6 +37,7 @@ impl Fluid<'_> {
                 js,
                 ws,
                 prm.gradient,
+                near_surface,
                 d_over_n0,
             );
             self.u_new[i] = self.ustar[i] - grad * (dt / rho);
@@ -44,6 +50,15 @@ impl Fluid<'_> {
             }
         }
         report.operators_s += t_ops.stop();
+    }
+
+    /// Whether i or one of its neighbours `js` is a free-surface (Dirichlet) fluid particle: i's support
+    /// is then cut by the surface. Reads the PPE roles, which hold the ghosts' too.
+    fn touches_surface(&self, i: usize, js: &[u32]) -> bool {
+        let dirichlet = |k: usize| {
+            self.p.kind[k] == Kind::Fluid && PpeRole::of(self.ppe_index[k]) == PpeRole::Dirichlet
+        };
+        dirichlet(i) || js.iter().any(|&j| dirichlet(j as usize))
     }
 
     /// Particle shifting (when `shifting` > 0): each interior fluid particle moves by shifting l0 F_i,

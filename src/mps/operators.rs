@@ -159,6 +159,7 @@ pub fn gradient(
     js: &[u32],
     ws: &[f64],
     model: GradientModel,
+    near_surface: bool,
     d_over_n0: f64,
 ) -> Vec3 {
     let (pi, p_i) = (pos[i], p[i]);
@@ -166,6 +167,8 @@ pub fn gradient(
     // The pressure each pair's term is measured from (subtracted), or added for Zhang & Wan.
     let (base, sign) = match model {
         GradientModel::Koshizuka | GradientModel::CorrectedPmin => (pmin(), -1.0),
+        GradientModel::CorrectedInterior if near_surface => (pmin(), -1.0),
+        GradientModel::CorrectedInterior => (p_i, -1.0),
         GradientModel::ZhangWan => (p_i, 1.0),
         GradientModel::Corrected => (p_i, -1.0),
     };
@@ -177,12 +180,12 @@ pub fn gradient(
     }
     let grad = grad * d_over_n0;
     match model {
-        GradientModel::CorrectedPmin | GradientModel::Corrected => {
-            match correction_matrix(pos, i, js, ws, d_over_n0) {
-                Some(c) => c * grad,
-                None => grad,
-            }
-        }
+        GradientModel::CorrectedPmin
+        | GradientModel::Corrected
+        | GradientModel::CorrectedInterior => match correction_matrix(pos, i, js, ws, d_over_n0) {
+            Some(c) => c * grad,
+            None => grad,
+        },
         _ => grad,
     }
 }
@@ -318,7 +321,7 @@ mod operator_tests {
                     GradientModel::CorrectedPmin,
                     GradientModel::Corrected,
                 ] {
-                    let g = gradient(&pos, &p, i, js, ws, model, d_over_n0);
+                    let g = gradient(&pos, &p, i, js, ws, model, false, d_over_n0);
                     assert!(
                         (g - a).norm() < 1e-9 * a.norm(),
                         "grad {model:?} D={dim} re={re}: {g:?}"
@@ -359,7 +362,16 @@ mod operator_tests {
         let (_, near) = lists(&pos, i, c.re, 2);
         let (js, ws) = near.of(i);
         let p: Vec<f64> = pos.iter().map(|r| rho * g * (h - r.y)).collect();
-        let grad = gradient(&pos, &p, i, js, ws, GradientModel::Koshizuka, 2.0 / c.n0);
+        let grad = gradient(
+            &pos,
+            &p,
+            i,
+            js,
+            ws,
+            GradientModel::Koshizuka,
+            false,
+            2.0 / c.n0,
+        );
         let want = Vec3::new(0.0, -rho * g, 0.0);
         assert!(
             (grad - want).norm() < 1e-9 * rho * g,
@@ -397,22 +409,49 @@ mod operator_tests {
             let d_over_n0 = dim as f64 / c.n0;
             let a = Vec3::new(3.0, -2.0, if dim == 3 { 1.5 } else { 0.0 });
             let p: Vec<f64> = pos.iter().map(|r| a.dot(r) + 7.0).collect();
-            let plain = gradient(&pos, &p, i, js, ws, GradientModel::Koshizuka, d_over_n0);
+            let plain = gradient(
+                &pos,
+                &p,
+                i,
+                js,
+                ws,
+                GradientModel::Koshizuka,
+                false,
+                d_over_n0,
+            );
             assert!((plain - a).norm() > 1e-2 * a.norm(), "D={dim}: {plain:?}");
             for model in [GradientModel::Corrected, GradientModel::CorrectedPmin] {
-                let g = gradient(&pos, &p, i, js, ws, model, d_over_n0);
+                let g = gradient(&pos, &p, i, js, ws, model, false, d_over_n0);
                 let err = if model == GradientModel::Corrected {
                     (g - a).norm()
                 } else {
                     // P_min adds C_i times the constant's (nonzero) plain gradient: only the linear part is exact.
                     let pm = js.iter().map(|&j| p[j as usize]).fold(p[i], f64::min);
                     let c0: Vec<f64> = pos.iter().map(|_| p[i] - pm).collect();
-                    let k =
-                        gradient(&pos, &c0, i, js, ws, GradientModel::ZhangWan, d_over_n0) * 0.5;
+                    let k = gradient(
+                        &pos,
+                        &c0,
+                        i,
+                        js,
+                        ws,
+                        GradientModel::ZhangWan,
+                        false,
+                        d_over_n0,
+                    ) * 0.5;
                     let cm = correction_matrix(&pos, i, js, ws, d_over_n0).unwrap();
                     (g - a - cm * k).norm()
                 };
                 assert!(err < 1e-9 * a.norm(), "{model:?} D={dim}: {g:?}");
+            }
+            // The interior form is the exact one away from the surface and the P_min one near it.
+            for (near_surface, like) in [
+                (false, GradientModel::Corrected),
+                (true, GradientModel::CorrectedPmin),
+            ] {
+                let m = GradientModel::CorrectedInterior;
+                let g = gradient(&pos, &p, i, js, ws, m, near_surface, d_over_n0);
+                let want = gradient(&pos, &p, i, js, ws, like, false, d_over_n0);
+                assert_eq!(g, want, "D={dim}, near_surface {near_surface}");
             }
         }
     }

@@ -208,7 +208,7 @@ pub struct NumericsSpec {
     pub sound_speed: f64,
     /// Pressure-gradient model: "koshizuka" (P_j - P_min,i), "zhang_wan" ((P_i + P_j)), or with the
     /// corrective matrix "corrected_pmin" (P_j - P_min,i), "corrected" (P_j - P_i) and
-    /// "corrected_interior" (P_j - P_i away from the free surface, P_j - P_min,i near it).
+    /// "corrected_interior" (P_j - P_i away from the free surface and the walls, P_j - P_min,i near them).
     #[serde(default = "default_gradient")]
     pub gradient: GradientModel,
     /// Wall pressure: "ppe" (wall particles solve the PPE), "extrapolated" (hydrostatic Neumann) or

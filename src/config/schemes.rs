@@ -56,9 +56,9 @@ pub enum GradientModel {
     /// (P_j - P_i) times the corrective matrix C_i: exact for a linear field on any particle
     /// arrangement with full support (docs/method.md, "Corrected gradient").
     Corrected,
-    /// `Corrected` where no free-surface particle is within the radius, `CorrectedPmin` near the
-    /// surface, where the truncated support needs the P_min repulsion (docs/method.md, "Corrected
-    /// gradient").
+    /// `Corrected` where neither a free-surface particle nor a wall is within the radius,
+    /// `CorrectedPmin` near them, where the P_min repulsion holds the particles apart (docs/method.md,
+    /// "Corrected gradient").
     CorrectedInterior,
 }
 

@@ -28,8 +28,8 @@ impl Fluid<'_> {
                 continue;
             }
             let (js, ws) = self.near.of(i);
-            let near_surface =
-                prm.gradient == GradientModel::CorrectedInterior && self.touches_surface(i, js);
+            let near_boundary =
+                prm.gradient == GradientModel::CorrectedInterior && self.near_boundary(i, js);
             let grad = gradient(
                 &self.p.pos,
                 &self.p.pressure,
@@ -37,7 +37,7 @@ impl Fluid<'_> {
                 js,
                 ws,
                 prm.gradient,
-                near_surface,
+                near_boundary,
                 d_over_n0,
             );
             self.u_new[i] = self.ustar[i] - grad * (dt / rho);
@@ -52,13 +52,14 @@ impl Fluid<'_> {
         report.operators_s += t_ops.stop();
     }
 
-    /// Whether i or one of its neighbours `js` is a free-surface (Dirichlet) fluid particle: i's support
-    /// is then cut by the surface. Reads the PPE roles, which hold the ghosts' too.
-    fn touches_surface(&self, i: usize, js: &[u32]) -> bool {
-        let dirichlet = |k: usize| {
-            self.p.kind[k] == Kind::Fluid && PpeRole::of(self.ppe_index[k]) == PpeRole::Dirichlet
+    /// Whether i or one of its neighbours `js` is a free-surface (Dirichlet) fluid particle or a wall:
+    /// i's support is then cut by the surface, or holds walls whose pressure is extrapolated rather
+    /// than solved. Reads the PPE roles, which hold the ghosts' too.
+    fn near_boundary(&self, i: usize, js: &[u32]) -> bool {
+        let cut = |k: usize| {
+            self.p.kind[k] != Kind::Fluid || PpeRole::of(self.ppe_index[k]) == PpeRole::Dirichlet
         };
-        dirichlet(i) || js.iter().any(|&j| dirichlet(j as usize))
+        cut(i) || js.iter().any(|&j| cut(j as usize))
     }
 
     /// Particle shifting (when `shifting` > 0): each interior fluid particle moves by shifting l0 F_i,

@@ -159,7 +159,7 @@ pub fn gradient(
     js: &[u32],
     ws: &[f64],
     model: GradientModel,
-    near_surface: bool,
+    near_boundary: bool,
     d_over_n0: f64,
 ) -> Vec3 {
     let (pi, p_i) = (pos[i], p[i]);
@@ -167,7 +167,7 @@ pub fn gradient(
     // The pressure each pair's term is measured from (subtracted), or added for Zhang & Wan.
     let (base, sign) = match model {
         GradientModel::Koshizuka | GradientModel::CorrectedPmin => (pmin(), -1.0),
-        GradientModel::CorrectedInterior if near_surface => (pmin(), -1.0),
+        GradientModel::CorrectedInterior if near_boundary => (pmin(), -1.0),
         GradientModel::CorrectedInterior => (p_i, -1.0),
         GradientModel::ZhangWan => (p_i, 1.0),
         GradientModel::Corrected => (p_i, -1.0),
@@ -444,14 +444,14 @@ mod operator_tests {
                 assert!(err < 1e-9 * a.norm(), "{model:?} D={dim}: {g:?}");
             }
             // The interior form is the exact one away from the surface and the P_min one near it.
-            for (near_surface, like) in [
+            for (near_boundary, like) in [
                 (false, GradientModel::Corrected),
                 (true, GradientModel::CorrectedPmin),
             ] {
                 let m = GradientModel::CorrectedInterior;
-                let g = gradient(&pos, &p, i, js, ws, m, near_surface, d_over_n0);
+                let g = gradient(&pos, &p, i, js, ws, m, near_boundary, d_over_n0);
                 let want = gradient(&pos, &p, i, js, ws, like, false, d_over_n0);
-                assert_eq!(g, want, "D={dim}, near_surface {near_surface}");
+                assert_eq!(g, want, "D={dim}, near_boundary {near_boundary}");
             }
         }
     }

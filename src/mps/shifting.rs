@@ -11,6 +11,7 @@
 //!                                surface, so its grad C has a normal part): no shift across the surface
 //! |dr_i|  <= 0.1 l0
 //! u_i     <- u_i + (grad u)_i . dr_i,  (grad u)_i . dr = D/n0 sum_j (u_j - u_i) (r_ij . dr)/r_ij^2 W
+//!                                                      = D/n0 G_i dr,  G_i = sum_j (u_j - u_i) r_ij^T/r_ij^2 W
 //! ```
 //!
 //! Every shift and velocity correction is computed from the positions and velocities before any
@@ -19,7 +20,8 @@
 //! and PPE recompute it.
 
 use crate::base::geometry::Vec3;
-use crate::mps::operators::kernel_of_r2;
+use crate::mps::operators::{clearly_beyond, kernel};
+use nalgebra::Matrix3;
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
@@ -59,36 +61,32 @@ pub struct ShiftConstants {
     pub coef: LindShift,
 }
 
-/// A neighbour within re kept by the first pass of [`lind_shift_of`] for the second: j, r_ij, W, r^2.
-pub type ShiftPair = (u32, Vec3, f64, f64);
-
 /// The shift dr_i and the velocity correction du_i = (grad u)_i . dr_i of fluid particle i over its
-/// candidate neighbours `js` (module doc). Zero for a splash particle (n < n0/2). `pairs` is scratch
-/// space, reused from particle to particle.
-pub fn lind_shift_of(
-    f: &ShiftFields,
-    c: &ShiftConstants,
-    i: usize,
-    js: &[u32],
-    pairs: &mut Vec<ShiftPair>,
-) -> (Vec3, Vec3) {
-    let pi = f.pos[i];
+/// candidate neighbours `js` (module doc), in one pass over the pairs within re: the pass sums n_i,
+/// grad C_i and the velocity-gradient tensor G_i = sum_j (u_j - u_i) (r_ij / r_ij^2 W)^T, so that
+/// du_i = D/n0 G_i dr_i once dr_i is known. Zero for a splash particle (n < n0/2).
+pub fn lind_shift_of(f: &ShiftFields, c: &ShiftConstants, i: usize, js: &[u32]) -> (Vec3, Vec3) {
+    let (pi, ui) = (f.pos[i], f.vel[i]);
     let d_over_n0 = c.dim as f64 / c.n0;
-    let (mut n, mut grad_c) = (0.0, Vec3::zeros());
+    let (mut n, mut grad_c, mut grad_u) = (0.0, Vec3::zeros(), Matrix3::zeros());
     let band2 = c.re * c.re;
     let mut nearest_surface: Option<(f64, usize)> = None;
-    pairs.clear();
     for &j in js {
         let rij = f.pos[j as usize] - pi;
         let r2 = rij.norm_squared();
-        let w = kernel_of_r2(r2, c.re);
+        // The candidates clearly beyond re (the list reaches a skin further) cost no square root.
+        if clearly_beyond(r2, c.re) {
+            continue;
+        }
+        let w = kernel(r2.sqrt(), c.re);
         if w <= 0.0 || r2 == 0.0 {
             continue;
         }
-        pairs.push((j, rij, w, r2));
         let j = j as usize;
+        let a = rij * (w / r2);
         n += w;
-        grad_c += rij * (w / r2);
+        grad_c += a;
+        grad_u += (f.vel[j] - ui) * a.transpose();
         if f.kind[j] == Kind::Fluid
             && f.surface[j]
             && r2 < band2
@@ -101,7 +99,7 @@ pub fn lind_shift_of(
         return (Vec3::zeros(), Vec3::zeros());
     }
     grad_c *= d_over_n0;
-    let speed = f.vel[i].norm();
+    let speed = ui.norm();
     let diffusion = c.coef.a * c.l0 * speed * c.dt + c.coef.floor * c.l0 * c.l0;
     let mut dr = -grad_c * diffusion;
     let normal_of = if f.surface[i] {
@@ -122,11 +120,7 @@ pub fn lind_shift_of(
     if m > cap {
         dr *= cap / m;
     }
-    let mut du = Vec3::zeros();
-    for &(j, rij, w, r2) in pairs.iter() {
-        du += (f.vel[j as usize] - f.vel[i]) * (rij.dot(&dr) * w / r2);
-    }
-    (dr, du * d_over_n0)
+    (dr, grad_u * dr * d_over_n0)
 }
 
 impl Fluid<'_> {
@@ -173,11 +167,10 @@ impl Fluid<'_> {
             surface: &self.surface,
             asymmetry: &self.asymmetry,
         };
-        let mut pairs = Vec::new();
         let moves: Vec<(Vec3, Vec3)> = (0..n_owned)
             .map(|i| {
                 if f.kind[i] == Kind::Fluid {
-                    lind_shift_of(&f, &c, i, self.nbrs.of(i), &mut pairs)
+                    lind_shift_of(&f, &c, i, self.nbrs.of(i))
                 } else {
                     (Vec3::zeros(), Vec3::zeros())
                 }
@@ -262,9 +255,9 @@ mod tests {
                 surface: &plain,
                 asymmetry: &asymmetry,
             };
-            let (dr_plain, _) = lind_shift_of(&f_plain, &c, i, list.of(i), &mut Vec::new());
+            let (dr_plain, _) = lind_shift_of(&f_plain, &c, i, list.of(i));
             assert!(dr_plain.norm() > 1e-5 * l0, "row {row}: {dr_plain:?}");
-            let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut Vec::new());
+            let (dr, du) = lind_shift_of(&f, &c, i, list.of(i));
             assert!(dr.norm() < 1e-12 * l0, "row {row}: {dr:?}");
             assert!(du.norm() < 1e-12, "row {row}: {du:?}");
         }
@@ -291,7 +284,7 @@ mod tests {
             surface: &surface,
             asymmetry: &asymmetry,
         };
-        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut Vec::new());
+        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i));
         assert!(dr.x < 0.0, "{dr:?}");
         assert!(dr.y.abs() < 1e-12 * l0, "{dr:?}");
         assert!(dr.norm() <= MAX_SHIFT * l0 * (1.0 + 1e-12));

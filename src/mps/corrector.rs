@@ -3,7 +3,7 @@
 //! fluid: the extrapolated wall pressure and the fluid's moment on the walls.
 
 use crate::base::geometry::{Pose, Vec3};
-use crate::mps::operators::{gradient, kernel_of_r2};
+use crate::mps::operators::{gradient, kernel_of_r2, NearPairs};
 use crate::mps::step::{Fluid, StepReport};
 use crate::particles::Kind;
 use crate::solver::stages::Timed;
@@ -81,6 +81,7 @@ impl Fluid<'_> {
         };
         let c = pose.center;
         let mut q = 0.0;
+        let mut pairs = NearPairs::default();
         for i in 0..self.p.n_owned {
             if self.p.kind[i] != Kind::Wall || !self.active_wall[i] {
                 continue;
@@ -89,7 +90,7 @@ impl Fluid<'_> {
                 continue;
             };
             let s = pose.to_world(&(self.p.body[i] + n_body * (0.5 * l0)));
-            let Some(p) = self.fluid_pressure_at(self.face_nbrs.of(i), &s) else {
+            let Some(p) = self.fluid_pressure_at(self.face_nbrs.of(i), &s, &mut pairs) else {
                 continue;
             };
             let f = pose.vector_to_world(&n_body) * (-p * area);
@@ -104,6 +105,7 @@ impl Fluid<'_> {
     /// With `wall_mirror` the weights are centred on the wall particle's mirror point across the wall
     /// surface instead, over a radius of 1.5 l0 ([`Fluid::mirror_pressure`]).
     pub(super) fn extrapolate_wall_pressure(&mut self, n_owned: usize) {
+        let mut pairs = NearPairs::default();
         for i in 0..n_owned {
             if self.p.kind[i] == Kind::Wall && self.active_wall[i] {
                 let at = self.p.pos[i];
@@ -113,7 +115,7 @@ impl Fluid<'_> {
                     None
                 };
                 self.p.pressure[i] = mirrored
-                    .or_else(|| self.fluid_pressure_at(self.nbrs.of(i), &at))
+                    .or_else(|| self.fluid_pressure_at(self.nbrs.of(i), &at, &mut pairs))
                     .unwrap_or(0.0);
             }
         }
@@ -171,15 +173,16 @@ impl Fluid<'_> {
     /// sum_j W(|r_j - at|) (P_j + rho (g - a_w) . (r_at - r_j)) / sum_j W, clamped at zero (with a_w = 0,
     /// P_j + rho g (y_j - y_at)); None without fluid nearby.
     /// `js` must hold every fluid particle within the Laplacian radius of `at`.
-    fn fluid_pressure_at(&self, js: &[u32], at: &Vec3) -> Option<f64> {
+    fn fluid_pressure_at(&self, js: &[u32], at: &Vec3, pairs: &mut NearPairs) -> Option<f64> {
         let body_force = self.body_force_at(at);
         let (mut num, mut den) = (0.0, 0.0);
-        for &j in js {
+        // The pairs beyond the radius (W = 0) add nothing to either sum.
+        pairs.gather(&self.p.pos, at, js, self.lap.re);
+        for (&j, &w) in pairs.j.iter().zip(&pairs.w) {
             let j = j as usize;
             if self.p.kind[j] != Kind::Fluid {
                 continue;
             }
-            let w = kernel_of_r2((self.p.pos[j] - at).norm_squared(), self.lap.re);
             num += w * (self.p.pressure[j] + body_force.dot(&(at - self.p.pos[j])));
             den += w;
         }

@@ -10,6 +10,7 @@
 //! give the same round-off.
 
 use crate::base::geometry::Vec3;
+use crate::mps::operators::NearPairs;
 
 /// Compressed neighbour lists: the neighbours of particle i are `idx[start[i]..start[i+1]]`.
 #[derive(Debug, Default, Clone)]
@@ -521,6 +522,7 @@ pub struct WeightedList {
     pub start: Vec<u32>,
     pub idx: Vec<u32>,
     pub w: Vec<f64>,
+    pairs: NearPairs,
 }
 
 impl WeightedList {
@@ -540,13 +542,9 @@ impl WeightedList {
         self.idx.clear();
         self.w.clear();
         for i in 0..n {
-            let pi = pos[i];
-            for &j in list.of(i) {
-                let r2 = (pos[j as usize] - pi).norm_squared();
-                if crate::mps::operators::clearly_beyond(r2, support) {
-                    continue;
-                }
-                let w = weight(r2.sqrt());
+            self.pairs
+                .gather_with(pos, &pos[i], list.of(i), support, &weight);
+            for (&j, &w) in self.pairs.j.iter().zip(&self.pairs.w) {
                 if w > 0.0 {
                     self.idx.push(j);
                     self.w.push(w);

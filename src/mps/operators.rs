@@ -36,6 +36,67 @@ pub fn clearly_beyond(r2: f64, r: f64) -> bool {
     r2 > r * r * BEYOND_RE2
 }
 
+/// The candidates of one particle that are not clearly beyond a radius, in their order, with r_ij,
+/// r_ij^2 and W(r_ij): scratch space reused from particle to particle. The distances are taken in one
+/// pass and the kernel in a second over contiguous r^2, which the compiler vectorises (the square root
+/// and the division are the cost of a pair); the weights are those of [`kernel_of_r2`] to the bit.
+#[derive(Debug, Default, Clone)]
+pub struct NearPairs {
+    pub j: Vec<u32>,
+    pub rij: Vec<Vec3>,
+    pub r2: Vec<f64>,
+    pub w: Vec<f64>,
+}
+
+impl NearPairs {
+    /// The candidates `js` of the particle at `pi` within `re` and a round-off sliver beyond it (there
+    /// W = 0), with their weights W(r, re).
+    pub fn gather(&mut self, pos: &[Vec3], pi: &Vec3, js: &[u32], re: f64) {
+        self.gather_with(pos, pi, js, re, |r| kernel(r, re));
+    }
+
+    /// [`NearPairs::gather`] with the weight `weight(r)`, 0 from `support` on.
+    pub fn gather_with(
+        &mut self,
+        pos: &[Vec3],
+        pi: &Vec3,
+        js: &[u32],
+        support: f64,
+        weight: impl Fn(f64) -> f64,
+    ) {
+        let n = js.len();
+        self.j.resize(n, 0);
+        self.rij.resize(n, Vec3::zeros());
+        self.r2.resize(n, 0.0);
+        let limit = support * support * BEYOND_RE2;
+        // Every candidate is written and the kept ones advance the cursor: no branch to mispredict.
+        let mut m = 0;
+        for &j in js {
+            let rij = pos[j as usize] - pi;
+            let r2 = rij.norm_squared();
+            self.j[m] = j;
+            self.rij[m] = rij;
+            self.r2[m] = r2;
+            m += usize::from(!(r2 > limit));
+        }
+        self.j.truncate(m);
+        self.rij.truncate(m);
+        self.r2.truncate(m);
+        self.w.resize(m, 0.0);
+        for (w, &r2) in self.w.iter_mut().zip(&self.r2) {
+            *w = weight(r2.sqrt());
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.j.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.j.is_empty()
+    }
+}
+
 /// Constants of a full, ideal square (2D) or cubic (3D) lattice of spacing l0, particle itself excluded.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LatticeConstants {
@@ -223,15 +284,21 @@ pub fn correction_matrix(
 
 /// sum_j (u_j - u_i) W(r_ij) over the neighbours `nbrs` of i within `re`: the Laplacian
 /// <lap u>_i = 2D/(n0 lambda0) times this sum (Koshizuka & Oka; docs/method.md, "Laplacian"), the
-/// viscous term of the predictor.
-pub fn laplacian_sum(pos: &[Vec3], u: &[Vec3], i: usize, nbrs: &[u32], re: f64) -> Vec3 {
-    let (pi, ui) = (pos[i], u[i]);
+/// viscous term of the predictor. `pairs` is scratch space.
+pub fn laplacian_sum(
+    pos: &[Vec3],
+    u: &[Vec3],
+    i: usize,
+    nbrs: &[u32],
+    re: f64,
+    pairs: &mut NearPairs,
+) -> Vec3 {
+    let ui = u[i];
+    pairs.gather(pos, &pos[i], nbrs, re);
     let mut s = Vec3::zeros();
-    for &j in nbrs {
-        let j = j as usize;
-        let w = kernel_of_r2((pos[j] - pi).norm_squared(), re);
+    for (&j, &w) in pairs.j.iter().zip(&pairs.w) {
         if w > 0.0 {
-            s += (u[j] - ui) * w;
+            s += (u[j as usize] - ui) * w;
         }
     }
     s
@@ -330,7 +397,8 @@ mod operator_tests {
                     .map(|r| Vec3::new(r.x * r.x, 2.0 * r.y * r.y, 3.0 * r.z * r.z))
                     .collect();
                 let want = Vec3::new(2.0, 4.0, if dim == 3 { 6.0 } else { 0.0 });
-                let l = laplacian_sum(&pos, &u, i, nl.of(i), c.re) * c.laplacian_factor(dim);
+                let l = laplacian_sum(&pos, &u, i, nl.of(i), c.re, &mut NearPairs::default())
+                    * c.laplacian_factor(dim);
                 assert!(
                     (l - want).norm() < 1e-9 * want.norm(),
                     "lap D={dim} re={re}: {l:?}"

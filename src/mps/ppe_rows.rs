@@ -8,7 +8,7 @@
 
 use crate::base::geometry::Vec3;
 use crate::mps::fault;
-use crate::mps::operators::{divergence, kernel_of_r2};
+use crate::mps::operators::{divergence, NearPairs};
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
@@ -83,7 +83,7 @@ pub struct RowData<'a> {
 pub struct RowConstants {
     /// 2D/(n0 lambda0) of the Laplacian radius, 1/m^2.
     pub lap_factor: f64,
-    /// Laplacian radius, m.
+    /// Laplacian radius, m (the radius of the pairs handed to [`build_row`]).
     pub re_lap: f64,
     /// D/n0 of the number-density radius (divergence).
     pub d_over_n0: f64,
@@ -99,9 +99,9 @@ pub struct RowConstants {
 }
 
 /// The row of unknown i into `row` (column, value), sorted by column, and its right-hand side.
-/// Diagonal 1/(c dt)^2 + sum_j a_ij with a_ij = 2D/(n0 lambda0) W(r_ij) over the neighbours `lap` within
-/// the Laplacian radius that are not [`NEUMANN`]; off-diagonal -a_ij for an unknown j; a Dirichlet j's
-/// share a_ij P_j goes to the right-hand side, which is
+/// Diagonal 1/(c dt)^2 + sum_j a_ij with a_ij = 2D/(n0 lambda0) W(r_ij) over the pairs `lap`
+/// (neighbours, weights W(r_ij) of the Laplacian radius) that are not [`NEUMANN`]; off-diagonal -a_ij
+/// for an unknown j; a Dirichlet j's share a_ij P_j goes to the right-hand side, which is
 /// -[(1 - gamma) rho/dt <div u*>_i - gamma rho/dt^2 (n*_i - n0)/n0] + P^n_i/(c dt)^2 + sum_Dirichlet a_ij P_j,
 /// the divergence over the pairs `near` (neighbours, weights) of the number-density radius.
 pub fn build_row(
@@ -109,22 +109,20 @@ pub fn build_row(
     c: &RowConstants,
     i: usize,
     near: (&[u32], &[f64]),
-    lap: &[u32],
+    lap: (&[u32], &[f64]),
     row: &mut Vec<(PetscInt, f64)>,
 ) -> f64 {
-    let pi = d.pos[i];
     let div = divergence(d.pos, d.vel, i, near.0, near.1, c.d_over_n0);
     let mut diag = c.kc;
     let mut known = 0.0;
     row.clear();
     row.push((d.code[i], 0.0));
-    for &j in lap {
+    for (&j, &wl) in lap.0.iter().zip(lap.1) {
         let j = j as usize;
         let role = PpeRole::of(d.code[j]);
         if role == PpeRole::Neumann {
             continue;
         }
-        let wl = kernel_of_r2((d.pos[j] - pi).norm_squared(), c.re_lap);
         if wl > 0.0 {
             let a = c.lap_factor * wl;
             diag += a;
@@ -215,11 +213,21 @@ impl Fluid<'_> {
         self.sys.first_row = first_row as usize;
         self.sys.global_rows = report.unknowns as usize;
         let mut row: Vec<(PetscInt, f64)> = Vec::with_capacity(256);
+        // With one radius for both the number-density pairs at r* are the Laplacian's, weights
+        // included: the row reads them instead of taking every distance again.
+        let same_radius = self.lap.re == self.nd.re;
+        let mut pairs = NearPairs::default();
         for i in 0..self.p.n_owned {
             if !PpeRole::of(d.code[i]).is_unknown() {
                 continue;
             }
-            let rhs = build_row(&d, &c, i, self.near.of(i), self.nbrs.of(i), &mut row);
+            let lap = if same_radius {
+                self.near.of(i)
+            } else {
+                pairs.gather(d.pos, &d.pos[i], self.nbrs.of(i), c.re_lap);
+                (&pairs.j[..], &pairs.w[..])
+            };
+            let rhs = build_row(&d, &c, i, self.near.of(i), lap, &mut row);
             self.sys.push_row(row.iter().copied(), rhs, d.pressure[i]);
         }
         report.operators_s += t_ops.stop();
@@ -364,7 +372,9 @@ mod tests {
         // The divergence pairs, weights given: 2 (1 . 1) + 1 (2 . 1) + 1 (3 . -1) = 1, times D/n0 = 0.5.
         let near: (&[u32], &[f64]) = (&[1, 2, 3], &[2.0, 1.0, 1.0]);
         let mut row = Vec::new();
-        let rhs = build_row(&d, &c, 0, near, &[1, 2, 3, 4, 5], &mut row);
+        let mut lap = NearPairs::default();
+        lap.gather(&pos, &pos[0], &[1, 2, 3, 4, 5], c.re_lap);
+        let rhs = build_row(&d, &c, 0, near, (&lap.j, &lap.w), &mut row);
         // a = 2 W: 2 for the unknown at 1, 2 for the Dirichlet at 1, 6/17 for the unknown at 2; the
         // Neumann neighbour and the one beyond the radius take no part.
         let want = [

@@ -2,7 +2,7 @@
 //! u* = u^n + dt (nu <lap u^n> + g), then r* = r^n + dt u*, with the walls moved rigidly to the new pose.
 
 use crate::base::geometry::{Pose, Vec3};
-use crate::mps::operators::laplacian_sum;
+use crate::mps::operators::{laplacian_sum, NearPairs};
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
@@ -34,13 +34,15 @@ impl Fluid<'_> {
         let lapf = self.lap.laplacian_factor(prm.dim);
         let mass = prm.mass();
         let mut q_side = 0.0;
+        let mut pairs = NearPairs::default();
         for i in 0..n_owned {
             if self.p.kind[i] != Kind::Fluid {
                 continue;
             }
             let mut acc = gvec;
             if prm.viscosity > 0.0 {
-                let lu = laplacian_sum(&self.p.pos, &self.p.vel, i, self.nbrs.of(i), self.lap.re);
+                let (pos, vel) = (&self.p.pos, &self.p.vel);
+                let lu = laplacian_sum(pos, vel, i, self.nbrs.of(i), self.lap.re, &mut pairs);
                 acc += lu * (prm.viscosity * lapf);
             }
             let u0 = self.ustar[i];

@@ -20,12 +20,12 @@
 //! and PPE recompute it.
 
 use crate::base::geometry::Vec3;
-use crate::mps::operators::{clearly_beyond, kernel};
-use nalgebra::Matrix3;
+use crate::mps::operators::NearPairs;
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
 use crate::solver::stages::Timed;
+use nalgebra::Matrix3;
 
 /// The coefficients of the shift's diffusion coefficient D = a l0 |u| dt + floor l0^2.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -64,21 +64,23 @@ pub struct ShiftConstants {
 /// The shift dr_i and the velocity correction du_i = (grad u)_i . dr_i of fluid particle i over its
 /// candidate neighbours `js` (module doc), in one pass over the pairs within re: the pass sums n_i,
 /// grad C_i and the velocity-gradient tensor G_i = sum_j (u_j - u_i) (r_ij / r_ij^2 W)^T, so that
-/// du_i = D/n0 G_i dr_i once dr_i is known. Zero for a splash particle (n < n0/2).
-pub fn lind_shift_of(f: &ShiftFields, c: &ShiftConstants, i: usize, js: &[u32]) -> (Vec3, Vec3) {
+/// du_i = D/n0 G_i dr_i once dr_i is known. Zero for a splash particle (n < n0/2). `pairs` is scratch
+/// space, reused from particle to particle.
+pub fn lind_shift_of(
+    f: &ShiftFields,
+    c: &ShiftConstants,
+    i: usize,
+    js: &[u32],
+    pairs: &mut NearPairs,
+) -> (Vec3, Vec3) {
     let (pi, ui) = (f.pos[i], f.vel[i]);
     let d_over_n0 = c.dim as f64 / c.n0;
     let (mut n, mut grad_c, mut grad_u) = (0.0, Vec3::zeros(), Matrix3::zeros());
     let band2 = c.re * c.re;
     let mut nearest_surface: Option<(f64, usize)> = None;
-    for &j in js {
-        let rij = f.pos[j as usize] - pi;
-        let r2 = rij.norm_squared();
-        // The candidates clearly beyond re (the list reaches a skin further) cost no square root.
-        if clearly_beyond(r2, c.re) {
-            continue;
-        }
-        let w = kernel(r2.sqrt(), c.re);
+    pairs.gather(f.pos, &pi, js, c.re);
+    let found = pairs.j.iter().zip(&pairs.rij).zip(&pairs.r2).zip(&pairs.w);
+    for (((&j, &rij), &r2), &w) in found {
         if w <= 0.0 || r2 == 0.0 {
             continue;
         }
@@ -167,10 +169,11 @@ impl Fluid<'_> {
             surface: &self.surface,
             asymmetry: &self.asymmetry,
         };
+        let mut pairs = NearPairs::default();
         let moves: Vec<(Vec3, Vec3)> = (0..n_owned)
             .map(|i| {
                 if f.kind[i] == Kind::Fluid {
-                    lind_shift_of(&f, &c, i, self.nbrs.of(i))
+                    lind_shift_of(&f, &c, i, self.nbrs.of(i), &mut pairs)
                 } else {
                     (Vec3::zeros(), Vec3::zeros())
                 }
@@ -255,9 +258,10 @@ mod tests {
                 surface: &plain,
                 asymmetry: &asymmetry,
             };
-            let (dr_plain, _) = lind_shift_of(&f_plain, &c, i, list.of(i));
+            let (dr_plain, _) =
+                lind_shift_of(&f_plain, &c, i, list.of(i), &mut NearPairs::default());
             assert!(dr_plain.norm() > 1e-5 * l0, "row {row}: {dr_plain:?}");
-            let (dr, du) = lind_shift_of(&f, &c, i, list.of(i));
+            let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut NearPairs::default());
             assert!(dr.norm() < 1e-12 * l0, "row {row}: {dr:?}");
             assert!(du.norm() < 1e-12, "row {row}: {du:?}");
         }
@@ -284,7 +288,7 @@ mod tests {
             surface: &surface,
             asymmetry: &asymmetry,
         };
-        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i));
+        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut NearPairs::default());
         assert!(dr.x < 0.0, "{dr:?}");
         assert!(dr.y.abs() < 1e-12 * l0, "{dr:?}");
         assert!(dr.norm() <= MAX_SHIFT * l0 * (1.0 + 1e-12));

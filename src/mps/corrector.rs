@@ -178,7 +178,7 @@ impl Fluid<'_> {
         let (mut num, mut den) = (0.0, 0.0);
         // The pairs beyond the radius (W = 0) add nothing to either sum.
         pairs.gather(&self.p.pos, at, js, self.lap.re);
-        for (&j, &w) in pairs.j.iter().zip(&pairs.w) {
+        for (&j, &w) in pairs.j().iter().zip(pairs.w()) {
             let j = j as usize;
             if self.p.kind[j] != Kind::Fluid {
                 continue;

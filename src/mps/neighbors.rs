@@ -536,22 +536,33 @@ impl WeightedList {
         weight: impl Fn(f64) -> f64,
     ) {
         let n = list.start.len().saturating_sub(1);
-        self.start.clear();
-        self.start.reserve(n + 1);
-        self.start.push(0);
-        self.idx.clear();
-        self.w.clear();
+        self.clear();
         for i in 0..n {
             self.pairs
                 .gather_with(pos, &pos[i], list.of(i), support, &weight);
-            for (&j, &w) in self.pairs.j.iter().zip(&self.pairs.w) {
-                if w > 0.0 {
-                    self.idx.push(j);
-                    self.w.push(w);
-                }
-            }
-            self.start.push(self.idx.len() as u32);
+            let pairs = std::mem::take(&mut self.pairs);
+            self.push_list(&pairs);
+            self.pairs = pairs;
         }
+    }
+
+    /// Empties the lists; [`WeightedList::push_list`] appends them, particle 0 first.
+    pub fn clear(&mut self) {
+        self.start.clear();
+        self.start.push(0);
+        self.idx.clear();
+        self.w.clear();
+    }
+
+    /// Appends the list of the next particle: the pairs of `pairs` with a positive weight.
+    pub fn push_list(&mut self, pairs: &NearPairs) {
+        for (&j, &w) in pairs.j().iter().zip(pairs.w()) {
+            if w > 0.0 {
+                self.idx.push(j);
+                self.w.push(w);
+            }
+        }
+        self.start.push(self.idx.len() as u32);
     }
 
     /// Neighbours of i and their weights.

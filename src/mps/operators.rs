@@ -37,15 +37,18 @@ pub fn clearly_beyond(r2: f64, r: f64) -> bool {
 }
 
 /// The candidates of one particle that are not clearly beyond a radius, in their order, with r_ij,
-/// r_ij^2 and W(r_ij): scratch space reused from particle to particle. The distances are taken in one
-/// pass and the kernel in a second over contiguous r^2, which the compiler vectorises (the square root
-/// and the division are the cost of a pair); the weights are those of [`kernel_of_r2`] to the bit.
+/// r_ij^2, r_ij and W(r_ij): scratch space reused from particle to particle. The distances are taken in
+/// one pass and the kernel in a second over contiguous r^2, which the compiler vectorises (the square
+/// root and the division are the cost of a pair); r and W are `rij.norm()` and [`kernel_of_r2`] to the
+/// bit.
 #[derive(Debug, Default, Clone)]
 pub struct NearPairs {
-    pub j: Vec<u32>,
-    pub rij: Vec<Vec3>,
-    pub r2: Vec<f64>,
-    pub w: Vec<f64>,
+    len: usize,
+    j: Vec<u32>,
+    rij: Vec<Vec3>,
+    r2: Vec<f64>,
+    r: Vec<f64>,
+    w: Vec<f64>,
 }
 
 impl NearPairs {
@@ -65,35 +68,64 @@ impl NearPairs {
         weight: impl Fn(f64) -> f64,
     ) {
         let n = js.len();
-        self.j.resize(n, 0);
-        self.rij.resize(n, Vec3::zeros());
-        self.r2.resize(n, 0.0);
+        if self.j.len() < n {
+            self.j.resize(n, 0);
+            self.rij.resize(n, Vec3::zeros());
+            self.r2.resize(n, 0.0);
+            self.r.resize(n, 0.0);
+            self.w.resize(n, 0.0);
+        }
         let limit = support * support * BEYOND_RE2;
         // Every candidate is written and the kept ones advance the cursor: no branch to mispredict.
+        let (jv, rv, r2v) = (&mut self.j[..n], &mut self.rij[..n], &mut self.r2[..n]);
         let mut m = 0;
         for &j in js {
             let rij = pos[j as usize] - pi;
             let r2 = rij.norm_squared();
-            self.j[m] = j;
-            self.rij[m] = rij;
-            self.r2[m] = r2;
+            jv[m] = j;
+            rv[m] = rij;
+            r2v[m] = r2;
             m += usize::from(!(r2 > limit));
         }
-        self.j.truncate(m);
-        self.rij.truncate(m);
-        self.r2.truncate(m);
-        self.w.resize(m, 0.0);
-        for (w, &r2) in self.w.iter_mut().zip(&self.r2) {
-            *w = weight(r2.sqrt());
+        self.len = m;
+        let rw = self.r[..m].iter_mut().zip(&mut self.w[..m]);
+        for ((r, w), &r2) in rw.zip(&self.r2[..m]) {
+            *r = r2.sqrt();
+            *w = weight(*r);
         }
     }
 
     pub fn len(&self) -> usize {
-        self.j.len()
+        self.len
     }
 
     pub fn is_empty(&self) -> bool {
-        self.j.is_empty()
+        self.len == 0
+    }
+
+    /// The neighbours.
+    pub fn j(&self) -> &[u32] {
+        &self.j[..self.len]
+    }
+
+    /// r_j - r_i.
+    pub fn rij(&self) -> &[Vec3] {
+        &self.rij[..self.len]
+    }
+
+    /// |r_j - r_i|^2.
+    pub fn r2(&self) -> &[f64] {
+        &self.r2[..self.len]
+    }
+
+    /// |r_j - r_i|.
+    pub fn r(&self) -> &[f64] {
+        &self.r[..self.len]
+    }
+
+    /// The weights.
+    pub fn w(&self) -> &[f64] {
+        &self.w[..self.len]
     }
 }
 
@@ -296,7 +328,7 @@ pub fn laplacian_sum(
     let ui = u[i];
     pairs.gather(pos, &pos[i], nbrs, re);
     let mut s = Vec3::zeros();
-    for (&j, &w) in pairs.j.iter().zip(&pairs.w) {
+    for (&j, &w) in pairs.j().iter().zip(pairs.w()) {
         if w > 0.0 {
             s += (u[j as usize] - ui) * w;
         }
@@ -370,7 +402,9 @@ mod operator_tests {
                 let (nl, near) = lists(&pos, i, c.re, dim);
                 let (js, ws) = near.of(i);
                 let d_over_n0 = dim as f64 / c.n0;
-                let (n, f) = density_and_asymmetry(&pos, i, js, ws, d_over_n0);
+                let mut pairs = NearPairs::default();
+                pairs.gather(&pos, &pos[i], nl.of(i), c.re);
+                let (n, f) = density_and_asymmetry(&pairs, d_over_n0);
                 assert!((n - c.n0).abs() < 1e-9 * c.n0, "n0 D={dim} re={re}");
                 assert!(
                     f.norm() < 1e-9,

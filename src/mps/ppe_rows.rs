@@ -225,7 +225,7 @@ impl Fluid<'_> {
                 self.near.of(i)
             } else {
                 pairs.gather(d.pos, &d.pos[i], self.nbrs.of(i), c.re_lap);
-                (&pairs.j[..], &pairs.w[..])
+                (pairs.j(), pairs.w())
             };
             let rhs = build_row(&d, &c, i, self.near.of(i), lap, &mut row);
             self.sys.push_row(row.iter().copied(), rhs, d.pressure[i]);
@@ -374,7 +374,7 @@ mod tests {
         let mut row = Vec::new();
         let mut lap = NearPairs::default();
         lap.gather(&pos, &pos[0], &[1, 2, 3, 4, 5], c.re_lap);
-        let rhs = build_row(&d, &c, 0, near, (&lap.j, &lap.w), &mut row);
+        let rhs = build_row(&d, &c, 0, near, (lap.j(), lap.w()), &mut row);
         // a = 2 W: 2 for the unknown at 1, 2 for the Dirichlet at 1, 6/17 for the unknown at 2; the
         // Neumann neighbour and the one beyond the radius take no part.
         let want = [

@@ -79,7 +79,12 @@ pub fn lind_shift_of(
     let band2 = c.re * c.re;
     let mut nearest_surface: Option<(f64, usize)> = None;
     pairs.gather(f.pos, &pi, js, c.re);
-    let found = pairs.j.iter().zip(&pairs.rij).zip(&pairs.r2).zip(&pairs.w);
+    let found = pairs
+        .j()
+        .iter()
+        .zip(pairs.rij())
+        .zip(pairs.r2())
+        .zip(pairs.w());
     for (((&j, &rij), &r2), &w) in found {
         if w <= 0.0 || r2 == 0.0 {
             continue;

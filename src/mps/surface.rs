@@ -6,28 +6,23 @@
 
 use crate::base::geometry::Vec3;
 use crate::mps::fault;
-use crate::mps::operators::{kernel, LatticeConstants};
+use crate::mps::operators::{LatticeConstants, NearPairs};
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
 use crate::solver::stages::Timed;
 
-/// Number density n_i = sum_j W(r_ij) and asymmetry F_i = D/n0 sum_j (r_i - r_j)/r_ij W(r_ij) of
-/// particle i over its pairs `js` with weights `ws` (within the number-density radius); `d_over_n0` is
-/// D/n0. F points away from the crowded side.
-pub fn density_and_asymmetry(
-    pos: &[Vec3],
-    i: usize,
-    js: &[u32],
-    ws: &[f64],
-    d_over_n0: f64,
-) -> (f64, Vec3) {
-    let pi = pos[i];
+/// Number density n_i = sum_j W(r_ij) and asymmetry F_i = D/n0 sum_j (r_i - r_j)/r_ij W(r_ij) of a
+/// particle over its `pairs` with a positive weight (the number-density radius); `d_over_n0` is D/n0.
+/// F points away from the crowded side.
+pub fn density_and_asymmetry(pairs: &NearPairs, d_over_n0: f64) -> (f64, Vec3) {
     let (mut n, mut f) = (0.0, Vec3::zeros());
-    for (&j, &w) in js.iter().zip(ws) {
-        let rij = pos[j as usize] - pi;
-        n += w;
-        f -= rij * (w / rij.norm());
+    let found = pairs.rij().iter().zip(pairs.r()).zip(pairs.w());
+    for ((rij, &r), &w) in found {
+        if w > 0.0 {
+            n += w;
+            f -= rij * (w / r);
+        }
     }
     (n, f * d_over_n0)
 }
@@ -80,18 +75,21 @@ impl Fluid<'_> {
         self.asymmetry.clear();
         self.asymmetry.resize(n_local, Vec3::zeros());
         let re_nd = self.nd.re;
-        self.near
-            .filter(&self.nbrs, &self.p.pos, re_nd, |r| kernel(r, re_nd));
         let test = SurfaceTest::new(&self.nd, self.params.alpha, self.params.beta);
         let d_over_n0 = self.params.dim as f64 / self.nd.n0;
         let lap_re2 = self.lap.re * self.lap.re;
         let (pos, kind) = (&self.p.pos, &self.p.kind);
-        for i in 0..n_owned {
-            if !self.in_scene[i] || kind[i] == Kind::Dummy {
+        // The pairs of the number-density radius are kept with their weights, and the density and
+        // asymmetry summed over them while they are at hand.
+        self.near.clear();
+        let mut pairs = NearPairs::default();
+        for i in 0..self.nbrs.start.len().saturating_sub(1) {
+            pairs.gather(pos, &pos[i], self.nbrs.of(i), re_nd);
+            self.near.push_list(&pairs);
+            if i >= n_owned || !self.in_scene[i] || kind[i] == Kind::Dummy {
                 continue;
             }
-            let (js, ws) = self.near.of(i);
-            let (n, f) = density_and_asymmetry(pos, i, js, ws, d_over_n0);
+            let (n, f) = density_and_asymmetry(&pairs, d_over_n0);
             self.number_density[i] = n;
             self.surface[i] = test.is_surface(n, &f);
             self.asymmetry[i] = f;
@@ -183,7 +181,7 @@ impl Fluid<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mps::neighbors::{NeighborList, WeightedList};
+    use crate::mps::neighbors::NeighborList;
 
     /// Surface flags of every particle of `pos` with the cases' defaults: radius 3.1 l0, alpha = 0.9,
     /// beta = 0.8, in 2D.
@@ -191,13 +189,12 @@ mod tests {
         let nd = LatticeConstants::new(2, l0, 3.1);
         let mut nl = NeighborList::default();
         nl.build(pos, |_| true, |_| true, nd.re, 2);
-        let mut near = WeightedList::default();
-        near.filter(&nl, pos, nd.re, |r| kernel(r, nd.re));
         let test = SurfaceTest::new(&nd, 0.9, 0.8);
+        let mut pairs = NearPairs::default();
         (0..pos.len())
             .map(|i| {
-                let (js, ws) = near.of(i);
-                let (n, f) = density_and_asymmetry(pos, i, js, ws, 2.0 / nd.n0);
+                pairs.gather(pos, &pos[i], nl.of(i), nd.re);
+                let (n, f) = density_and_asymmetry(&pairs, 2.0 / nd.n0);
                 test.is_surface(n, &f)
             })
             .collect()

@@ -556,12 +556,19 @@ impl WeightedList {
 
     /// Appends the list of the next particle: the pairs of `pairs` with a positive weight.
     pub fn push_list(&mut self, pairs: &NearPairs) {
+        let (first, n) = (self.idx.len(), pairs.len());
+        self.idx.resize(first + n, 0);
+        self.w.resize(first + n, 0.0);
+        // Every pair is written and the kept ones advance the cursor, as in NearPairs::gather.
+        let (idx, ws) = (&mut self.idx[first..], &mut self.w[first..]);
+        let mut m = 0;
         for (&j, &w) in pairs.j().iter().zip(pairs.w()) {
-            if w > 0.0 {
-                self.idx.push(j);
-                self.w.push(w);
-            }
+            idx[m] = j;
+            ws[m] = w;
+            m += usize::from(w > 0.0);
         }
+        self.idx.truncate(first + m);
+        self.w.truncate(first + m);
         self.start.push(self.idx.len() as u32);
     }
 

@@ -36,19 +36,19 @@ pub fn clearly_beyond(r2: f64, r: f64) -> bool {
     r2 > r * r * BEYOND_RE2
 }
 
-/// The candidates of one particle that are not clearly beyond a radius, in their order, with r_ij,
-/// r_ij^2, r_ij and W(r_ij): scratch space reused from particle to particle. The distances are taken in
-/// one pass and the kernel in a second over contiguous r^2, which the compiler vectorises (the square
-/// root and the division are the cost of a pair); r and W are `rij.norm()` and [`kernel_of_r2`] to the
-/// bit.
+/// The candidates of one particle that are not clearly beyond a radius, in their order, with r_ij^2
+/// and W(r_ij): scratch space reused from particle to particle. The distances are taken in one pass
+/// without a branch and the kernel in a second over contiguous r^2, which the compiler vectorises (the
+/// square root and the division are the cost of a pair); W is [`kernel_of_r2`] to the bit. r_ij itself
+/// is not kept: its consumers take it again from positions the first pass brought into cache, cheaper
+/// than storing it.
 #[derive(Debug, Default, Clone)]
 pub struct NearPairs {
     len: usize,
     j: Vec<u32>,
-    rij: Vec<Vec3>,
     r2: Vec<f64>,
-    r: Vec<f64>,
     w: Vec<f64>,
+    quotient: Vec<f64>,
 }
 
 impl NearPairs {
@@ -70,28 +70,23 @@ impl NearPairs {
         let n = js.len();
         if self.j.len() < n {
             self.j.resize(n, 0);
-            self.rij.resize(n, Vec3::zeros());
             self.r2.resize(n, 0.0);
-            self.r.resize(n, 0.0);
             self.w.resize(n, 0.0);
+            self.quotient.resize(n, 0.0);
         }
         let limit = support * support * BEYOND_RE2;
         // Every candidate is written and the kept ones advance the cursor: no branch to mispredict.
-        let (jv, rv, r2v) = (&mut self.j[..n], &mut self.rij[..n], &mut self.r2[..n]);
+        let (jv, r2v) = (&mut self.j[..n], &mut self.r2[..n]);
         let mut m = 0;
         for &j in js {
-            let rij = pos[j as usize] - pi;
-            let r2 = rij.norm_squared();
+            let r2 = (pos[j as usize] - pi).norm_squared();
             jv[m] = j;
-            rv[m] = rij;
             r2v[m] = r2;
             m += usize::from(!(r2 > limit));
         }
         self.len = m;
-        let rw = self.r[..m].iter_mut().zip(&mut self.w[..m]);
-        for ((r, w), &r2) in rw.zip(&self.r2[..m]) {
-            *r = r2.sqrt();
-            *w = weight(*r);
+        for (w, &r2) in self.w[..m].iter_mut().zip(&self.r2[..m]) {
+            *w = weight(r2.sqrt());
         }
     }
 
@@ -108,24 +103,37 @@ impl NearPairs {
         &self.j[..self.len]
     }
 
-    /// r_j - r_i.
-    pub fn rij(&self) -> &[Vec3] {
-        &self.rij[..self.len]
-    }
-
     /// |r_j - r_i|^2.
     pub fn r2(&self) -> &[f64] {
         &self.r2[..self.len]
     }
 
-    /// |r_j - r_i|.
-    pub fn r(&self) -> &[f64] {
-        &self.r[..self.len]
-    }
-
     /// The weights.
     pub fn w(&self) -> &[f64] {
         &self.w[..self.len]
+    }
+
+    /// [`NearPairs::quotient`] := W / r per pair (`w / rij.norm()` to the bit), in one vectorised pass.
+    pub fn set_w_over_r(&mut self) {
+        let m = self.len;
+        let q = self.quotient[..m].iter_mut().zip(&self.w[..m]);
+        for ((q, &w), &r2) in q.zip(&self.r2[..m]) {
+            *q = w / r2.sqrt();
+        }
+    }
+
+    /// [`NearPairs::quotient`] := W / r^2 per pair, in one vectorised pass.
+    pub fn set_w_over_r2(&mut self) {
+        let m = self.len;
+        let q = self.quotient[..m].iter_mut().zip(&self.w[..m]);
+        for ((q, &w), &r2) in q.zip(&self.r2[..m]) {
+            *q = w / r2;
+        }
+    }
+
+    /// The quotients of the last [`NearPairs::set_w_over_r`] or [`NearPairs::set_w_over_r2`].
+    pub fn quotient(&self) -> &[f64] {
+        &self.quotient[..self.len]
     }
 }
 
@@ -240,6 +248,23 @@ pub fn divergence_pair(uij: &Vec3, rij: &Vec3, r2: f64, w: f64) -> f64 {
     uij.dot(rij) / r2 * w
 }
 
+/// P_min,i = min(P_i, min_j P_j) over the neighbours `js`. Four running minima break the chain of
+/// dependent comparisons; a minimum picks one of its inputs, so the result is that of one chain.
+fn least_pressure(p: &[f64], p_i: f64, js: &[u32]) -> f64 {
+    let mut m = [p_i; 4];
+    let quads = js.chunks_exact(4);
+    let rest = quads.remainder();
+    for q in quads {
+        for (mk, &j) in m.iter_mut().zip(q) {
+            *mk = mk.min(p[j as usize]);
+        }
+    }
+    for &j in rest {
+        m[0] = m[0].min(p[j as usize]);
+    }
+    m[0].min(m[1]).min(m[2].min(m[3]))
+}
+
 /// <grad P>_i = D/n0 sum_j P_ij / r_ij^2 (r_j - r_i) W(r_ij) over i's pairs `js` with weights `ws`
 /// (docs/method.md, "Pressure gradient"): P_ij = P_j - P_min,i with P_min,i the least pressure of
 /// i and its neighbours (Koshizuka & Oka), or P_j + P_i (Zhang & Wan, always repulsive). The corrected
@@ -255,7 +280,7 @@ pub fn gradient(
     d_over_n0: f64,
 ) -> Vec3 {
     let (pi, p_i) = (pos[i], p[i]);
-    let pmin = || js.iter().map(|&j| p[j as usize]).fold(p_i, f64::min);
+    let pmin = || least_pressure(p, p_i, js);
     // The pressure each pair's term is measured from (subtracted), or added for Zhang & Wan.
     let (base, sign) = match model {
         GradientModel::Koshizuka | GradientModel::CorrectedPmin => (pmin(), -1.0),
@@ -404,7 +429,7 @@ mod operator_tests {
                 let d_over_n0 = dim as f64 / c.n0;
                 let mut pairs = NearPairs::default();
                 pairs.gather(&pos, &pos[i], nl.of(i), c.re);
-                let (n, f) = density_and_asymmetry(&pairs, d_over_n0);
+                let (n, f) = density_and_asymmetry(&pos, i, &mut pairs, d_over_n0);
                 assert!((n - c.n0).abs() < 1e-9 * c.n0, "n0 D={dim} re={re}");
                 assert!(
                     f.norm() < 1e-9,

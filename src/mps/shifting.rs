@@ -79,18 +79,19 @@ pub fn lind_shift_of(
     let band2 = c.re * c.re;
     let mut nearest_surface: Option<(f64, usize)> = None;
     pairs.gather(f.pos, &pi, js, c.re);
+    pairs.set_w_over_r2();
     let found = pairs
         .j()
         .iter()
-        .zip(pairs.rij())
         .zip(pairs.r2())
-        .zip(pairs.w());
-    for (((&j, &rij), &r2), &w) in found {
+        .zip(pairs.w())
+        .zip(pairs.quotient());
+    for (((&j, &r2), &w), &w_over_r2) in found {
         if w <= 0.0 || r2 == 0.0 {
             continue;
         }
         let j = j as usize;
-        let a = rij * (w / r2);
+        let a = (f.pos[j] - pi) * w_over_r2;
         n += w;
         grad_c += a;
         grad_u += (f.vel[j] - ui) * a.transpose();

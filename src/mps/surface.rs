@@ -12,16 +12,23 @@ use crate::parallel::domain::Domain;
 use crate::particles::Kind;
 use crate::solver::stages::Timed;
 
-/// Number density n_i = sum_j W(r_ij) and asymmetry F_i = D/n0 sum_j (r_i - r_j)/r_ij W(r_ij) of a
-/// particle over its `pairs` with a positive weight (the number-density radius); `d_over_n0` is D/n0.
+/// Number density n_i = sum_j W(r_ij) and asymmetry F_i = D/n0 sum_j (r_i - r_j)/r_ij W(r_ij) of
+/// particle i over its `pairs` with a positive weight (the number-density radius); `d_over_n0` is D/n0.
 /// F points away from the crowded side.
-pub fn density_and_asymmetry(pairs: &NearPairs, d_over_n0: f64) -> (f64, Vec3) {
+pub fn density_and_asymmetry(
+    pos: &[Vec3],
+    i: usize,
+    pairs: &mut NearPairs,
+    d_over_n0: f64,
+) -> (f64, Vec3) {
+    let pi = pos[i];
     let (mut n, mut f) = (0.0, Vec3::zeros());
-    let found = pairs.rij().iter().zip(pairs.r()).zip(pairs.w());
-    for ((rij, &r), &w) in found {
+    pairs.set_w_over_r();
+    let found = pairs.j().iter().zip(pairs.w()).zip(pairs.quotient());
+    for ((&j, &w), &w_over_r) in found {
         if w > 0.0 {
             n += w;
-            f -= rij * (w / r);
+            f -= (pos[j as usize] - pi) * w_over_r;
         }
     }
     (n, f * d_over_n0)
@@ -89,7 +96,7 @@ impl Fluid<'_> {
             if i >= n_owned || !self.in_scene[i] || kind[i] == Kind::Dummy {
                 continue;
             }
-            let (n, f) = density_and_asymmetry(&pairs, d_over_n0);
+            let (n, f) = density_and_asymmetry(pos, i, &mut pairs, d_over_n0);
             self.number_density[i] = n;
             self.surface[i] = test.is_surface(n, &f);
             self.asymmetry[i] = f;
@@ -194,7 +201,7 @@ mod tests {
         (0..pos.len())
             .map(|i| {
                 pairs.gather(pos, &pos[i], nl.of(i), nd.re);
-                let (n, f) = density_and_asymmetry(&pairs, 2.0 / nd.n0);
+                let (n, f) = density_and_asymmetry(pos, i, &mut pairs, 2.0 / nd.n0);
                 test.is_surface(n, &f)
             })
             .collect()

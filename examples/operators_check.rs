@@ -16,7 +16,9 @@ use mpi::traits::*;
 use mps_petsc::base::geometry::{Pose, Vec3};
 use mps_petsc::config::case::{Case, GradientModel};
 use mps_petsc::mps::neighbors::{NeighborList, WeightedList};
-use mps_petsc::mps::operators::{divergence, gradient, kernel, laplacian_sum, LatticeConstants};
+use mps_petsc::mps::operators::{
+    divergence, gradient, kernel, laplacian_sum, LatticeConstants, NearPairs,
+};
 use mps_petsc::mps::surface::density_and_asymmetry;
 use mps_petsc::parallel::domain::Domain;
 use mps_petsc::particles::{build_lattice, Kind, Particles};
@@ -83,13 +85,16 @@ fn evaluate(
         lap: Vec::with_capacity(count),
         div: Vec::with_capacity(count),
     };
+    let mut pairs = NearPairs::default();
     for i in 0..count {
         let (js, ws) = near.of(i);
-        e.n.push(density_and_asymmetry(&p.pos, i, js, ws, d_over_n0).0);
+        pairs.gather(&p.pos, &p.pos[i], nl.of(i), nd.re);
+        e.n.push(density_and_asymmetry(&p.pos, i, &mut pairs, d_over_n0).0);
         let model = GradientModel::Koshizuka;
         e.grad
             .push(gradient(&p.pos, f, i, js, ws, model, d_over_n0));
-        let lap = laplacian_sum(&p.pos, u, i, nl.of(i), lc.re) * lc.laplacian_factor(dim);
+        let lap =
+            laplacian_sum(&p.pos, u, i, nl.of(i), lc.re, &mut pairs) * lc.laplacian_factor(dim);
         e.lap.push(lap);
         e.div.push(divergence(&p.pos, u, i, js, ws, d_over_n0));
     }

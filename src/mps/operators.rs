@@ -74,7 +74,6 @@ impl NearPairs {
             self.w.resize(n, 0.0);
             self.quotient.resize(n, 0.0);
         }
-        let limit = support * support * BEYOND_RE2;
         // Every candidate is written and the kept ones advance the cursor: no branch to mispredict.
         let (jv, r2v) = (&mut self.j[..n], &mut self.r2[..n]);
         let mut m = 0;
@@ -82,7 +81,7 @@ impl NearPairs {
             let r2 = (pos[j as usize] - pi).norm_squared();
             jv[m] = j;
             r2v[m] = r2;
-            m += usize::from(!(r2 > limit));
+            m += usize::from(!clearly_beyond(r2, support));
         }
         self.len = m;
         for (w, &r2) in self.w[..m].iter_mut().zip(&self.r2[..m]) {

@@ -473,6 +473,47 @@ mod operator_tests {
         }
     }
 
+    /// The gathered pairs are the candidates not clearly beyond the radius, in their order, with the
+    /// weights of `kernel_of_r2` and the quotients W/r and W/r^2, to the bit.
+    #[test]
+    fn near_pairs_match_the_kernel_bit_for_bit() {
+        let l0 = 0.004;
+        let c = LatticeConstants::new(3, l0, 3.1);
+        let (mut pos, i) = lattice(3, l0, 4);
+        for (k, p) in pos.iter_mut().enumerate() {
+            p.x += ((k * 37 % 11) as f64 - 5.0) * 0.03 * l0;
+        }
+        let mut nl = NeighborList::default();
+        nl.build(&pos, |_| true, |k| k == i, c.re + 0.2 * l0, 3);
+        let mut pairs = NearPairs::default();
+        pairs.gather(&pos, &pos[i], nl.of(i), c.re);
+        let want: Vec<(u32, f64)> = nl
+            .of(i)
+            .iter()
+            .map(|&j| (j, (pos[j as usize] - pos[i]).norm_squared()))
+            .filter(|&(_, r2)| !clearly_beyond(r2, c.re))
+            .collect();
+        assert!(want.len() < nl.of(i).len());
+        let got: Vec<(u32, f64)> = pairs
+            .j()
+            .iter()
+            .copied()
+            .zip(pairs.r2().iter().copied())
+            .collect();
+        assert_eq!(got, want);
+        for (&w, &(_, r2)) in pairs.w().iter().zip(&want) {
+            assert_eq!(w.to_bits(), kernel_of_r2(r2, c.re).to_bits());
+        }
+        pairs.set_w_over_r();
+        for ((&q, &w), &(_, r2)) in pairs.quotient().iter().zip(pairs.w()).zip(&want) {
+            assert_eq!(q.to_bits(), (w / r2.sqrt()).to_bits());
+        }
+        pairs.set_w_over_r2();
+        for ((&q, &w), &(_, r2)) in pairs.quotient().iter().zip(pairs.w()).zip(&want) {
+            assert_eq!(q.to_bits(), (w / r2).to_bits());
+        }
+    }
+
     /// The pressure gradient of the cases (the default model, Koshizuka, at the default radius 3.1 l0 in
     /// 2D) on an interior particle of a lattice under the linear hydrostatic field P = rho g (h - y): the
     /// model gives exactly (0, -rho g) because sum_j (r_j - r_i)(r_j - r_i)^T / r^2 W = n0/D I on the

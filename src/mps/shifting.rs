@@ -273,6 +273,57 @@ mod tests {
         }
     }
 
+    /// On a disordered arrangement in a sheared velocity field, the velocity correction D/n0 G_i dr_i
+    /// is the sum of the module doc, D/n0 sum_j (u_j - u_i) (r_ij . dr)/r_ij^2 W, taken pair by pair
+    /// here: the same terms in another order, so equal to round-off (1e-12 relative).
+    #[test]
+    fn tensor_correction_is_the_pairwise_sum() {
+        let l0 = 0.01;
+        let mut pos = block(15, 15, l0);
+        let mut seed = 99u64;
+        for p in pos.iter_mut() {
+            for a in 0..2 {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                p[a] += ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.3 * l0;
+            }
+        }
+        let (list, c) = setup(&pos, l0);
+        let vel: Vec<Vec3> = pos
+            .iter()
+            .map(|p| Vec3::new(3.0 * p.y + p.x * p.x * 50.0, -p.x, 0.0))
+            .collect();
+        let kind = vec![Kind::Fluid; pos.len()];
+        let surface = vec![false; pos.len()];
+        let asymmetry = vec![Vec3::zeros(); pos.len()];
+        let f = ShiftFields {
+            pos: &pos,
+            vel: &vel,
+            kind: &kind,
+            surface: &surface,
+            asymmetry: &asymmetry,
+        };
+        let i = 7 * 15 + 7;
+        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut NearPairs::default());
+        assert!(dr.norm() > 1e-4 * l0, "{dr:?}");
+        let mut want = Vec3::zeros();
+        for &j in list.of(i) {
+            let j = j as usize;
+            let rij = pos[j] - pos[i];
+            let w = crate::mps::operators::kernel(rij.norm(), c.re);
+            if w > 0.0 {
+                want += (vel[j] - vel[i]) * (rij.dot(&dr) * w / rij.norm_squared());
+            }
+        }
+        want *= c.dim as f64 / c.n0;
+        assert!(want.norm() > 0.0);
+        assert!(
+            (du - want).norm() < 1e-12 * want.norm(),
+            "{du:?} vs {want:?}"
+        );
+    }
+
     /// A particle displaced toward one neighbour moves back toward the lattice site (the shift points
     /// down the concentration gradient), stays within the 0.1 l0 bound, and in a uniform velocity
     /// field the Taylor correction adds nothing (grad u = 0).

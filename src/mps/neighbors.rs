@@ -10,6 +10,7 @@
 //! give the same round-off.
 
 use crate::base::geometry::Vec3;
+use crate::mps::operators::NearPairs;
 
 /// Compressed neighbour lists: the neighbours of particle i are `idx[start[i]..start[i+1]]`.
 #[derive(Debug, Default, Clone)]
@@ -521,6 +522,7 @@ pub struct WeightedList {
     pub start: Vec<u32>,
     pub idx: Vec<u32>,
     pub w: Vec<f64>,
+    pairs: NearPairs,
 }
 
 impl WeightedList {
@@ -534,26 +536,40 @@ impl WeightedList {
         weight: impl Fn(f64) -> f64,
     ) {
         let n = list.start.len().saturating_sub(1);
+        self.clear();
+        for i in 0..n {
+            self.pairs
+                .gather_with(pos, &pos[i], list.of(i), support, &weight);
+            let pairs = std::mem::take(&mut self.pairs);
+            self.push_list(&pairs);
+            self.pairs = pairs;
+        }
+    }
+
+    /// Empties the lists; [`WeightedList::push_list`] appends them, particle 0 first.
+    pub fn clear(&mut self) {
         self.start.clear();
-        self.start.reserve(n + 1);
         self.start.push(0);
         self.idx.clear();
         self.w.clear();
-        for i in 0..n {
-            let pi = pos[i];
-            for &j in list.of(i) {
-                let r2 = (pos[j as usize] - pi).norm_squared();
-                if crate::mps::operators::clearly_beyond(r2, support) {
-                    continue;
-                }
-                let w = weight(r2.sqrt());
-                if w > 0.0 {
-                    self.idx.push(j);
-                    self.w.push(w);
-                }
-            }
-            self.start.push(self.idx.len() as u32);
+    }
+
+    /// Appends the list of the next particle: the pairs of `pairs` with a positive weight.
+    pub fn push_list(&mut self, pairs: &NearPairs) {
+        let (first, n) = (self.idx.len(), pairs.len());
+        self.idx.resize(first + n, 0);
+        self.w.resize(first + n, 0.0);
+        // Every pair is written and the kept ones advance the cursor, as in NearPairs::gather.
+        let (idx, ws) = (&mut self.idx[first..], &mut self.w[first..]);
+        let mut m = 0;
+        for (&j, &w) in pairs.j().iter().zip(pairs.w()) {
+            idx[m] = j;
+            ws[m] = w;
+            m += usize::from(w > 0.0);
         }
+        self.idx.truncate(first + m);
+        self.w.truncate(first + m);
+        self.start.push(self.idx.len() as u32);
     }
 
     /// Neighbours of i and their weights.

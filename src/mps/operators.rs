@@ -36,6 +36,106 @@ pub fn clearly_beyond(r2: f64, r: f64) -> bool {
     r2 > r * r * BEYOND_RE2
 }
 
+/// The candidates of one particle that are not clearly beyond a radius, in their order, with r_ij^2
+/// and W(r_ij): scratch space reused from particle to particle. The distances are taken in one pass
+/// without a branch and the kernel in a second over contiguous r^2, which the compiler vectorises (the
+/// square root and the division are the cost of a pair); W is [`kernel_of_r2`] to the bit. r_ij itself
+/// is not kept: its consumers take it again from positions the first pass brought into cache, cheaper
+/// than storing it.
+#[derive(Debug, Default, Clone)]
+pub struct NearPairs {
+    len: usize,
+    j: Vec<u32>,
+    r2: Vec<f64>,
+    w: Vec<f64>,
+    quotient: Vec<f64>,
+}
+
+impl NearPairs {
+    /// The candidates `js` of the particle at `pi` within `re` and a round-off sliver beyond it (there
+    /// W = 0), with their weights W(r, re).
+    pub fn gather(&mut self, pos: &[Vec3], pi: &Vec3, js: &[u32], re: f64) {
+        self.gather_with(pos, pi, js, re, |r| kernel(r, re));
+    }
+
+    /// [`NearPairs::gather`] with the weight `weight(r)`, 0 from `support` on.
+    pub fn gather_with(
+        &mut self,
+        pos: &[Vec3],
+        pi: &Vec3,
+        js: &[u32],
+        support: f64,
+        weight: impl Fn(f64) -> f64,
+    ) {
+        let n = js.len();
+        if self.j.len() < n {
+            self.j.resize(n, 0);
+            self.r2.resize(n, 0.0);
+            self.w.resize(n, 0.0);
+            self.quotient.resize(n, 0.0);
+        }
+        // Every candidate is written and the kept ones advance the cursor: no branch to mispredict.
+        let (jv, r2v) = (&mut self.j[..n], &mut self.r2[..n]);
+        let mut m = 0;
+        for &j in js {
+            let r2 = (pos[j as usize] - pi).norm_squared();
+            jv[m] = j;
+            r2v[m] = r2;
+            m += usize::from(!clearly_beyond(r2, support));
+        }
+        self.len = m;
+        for (w, &r2) in self.w[..m].iter_mut().zip(&self.r2[..m]) {
+            *w = weight(r2.sqrt());
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The neighbours.
+    pub fn j(&self) -> &[u32] {
+        &self.j[..self.len]
+    }
+
+    /// |r_j - r_i|^2.
+    pub fn r2(&self) -> &[f64] {
+        &self.r2[..self.len]
+    }
+
+    /// The weights.
+    pub fn w(&self) -> &[f64] {
+        &self.w[..self.len]
+    }
+
+    /// [`NearPairs::quotient`] := W / r per pair (`w / rij.norm()` to the bit), in one vectorised pass.
+    pub fn set_w_over_r(&mut self) {
+        let m = self.len;
+        let q = self.quotient[..m].iter_mut().zip(&self.w[..m]);
+        for ((q, &w), &r2) in q.zip(&self.r2[..m]) {
+            *q = w / r2.sqrt();
+        }
+    }
+
+    /// [`NearPairs::quotient`] := W / r^2 per pair, in one vectorised pass.
+    pub fn set_w_over_r2(&mut self) {
+        let m = self.len;
+        let q = self.quotient[..m].iter_mut().zip(&self.w[..m]);
+        for ((q, &w), &r2) in q.zip(&self.r2[..m]) {
+            *q = w / r2;
+        }
+    }
+
+    /// The quotients of the last [`NearPairs::set_w_over_r`] or [`NearPairs::set_w_over_r2`].
+    pub fn quotient(&self) -> &[f64] {
+        &self.quotient[..self.len]
+    }
+}
+
 /// Constants of a full, ideal square (2D) or cubic (3D) lattice of spacing l0, particle itself excluded.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LatticeConstants {
@@ -147,11 +247,29 @@ pub fn divergence_pair(uij: &Vec3, rij: &Vec3, r2: f64, w: f64) -> f64 {
     uij.dot(rij) / r2 * w
 }
 
+/// P_min,i = min(P_i, min_j P_j) over the neighbours `js`. Four running minima break the chain of
+/// dependent comparisons; a minimum picks one of its inputs, so the result is that of one chain.
+fn least_pressure(p: &[f64], p_i: f64, js: &[u32]) -> f64 {
+    let mut m = [p_i; 4];
+    let quads = js.chunks_exact(4);
+    let rest = quads.remainder();
+    for q in quads {
+        for (mk, &j) in m.iter_mut().zip(q) {
+            *mk = mk.min(p[j as usize]);
+        }
+    }
+    for &j in rest {
+        m[0] = m[0].min(p[j as usize]);
+    }
+    m[0].min(m[1]).min(m[2].min(m[3]))
+}
+
 /// <grad P>_i = D/n0 sum_j P_ij / r_ij^2 (r_j - r_i) W(r_ij) over i's pairs `js` with weights `ws`
 /// (docs/method.md, "Pressure gradient"): P_ij = P_j - P_min,i with P_min,i the least pressure of
 /// i and its neighbours (Koshizuka & Oka), or P_j + P_i (Zhang & Wan, always repulsive). The corrected
 /// models multiply the sum by the corrective matrix C_i of [`correction_matrix`], with
-/// P_ij = P_j - P_min,i or P_j - P_i. `d_over_n0` is D/n0.
+/// P_ij = P_j - P_min,i or P_j - P_i; `CorrectedInterior` takes P_min,i when `near_boundary` (a free
+/// surface or a wall within the radius) and P_i otherwise. `d_over_n0` is D/n0.
 pub fn gradient(
     pos: &[Vec3],
     p: &[f64],
@@ -163,7 +281,7 @@ pub fn gradient(
     d_over_n0: f64,
 ) -> Vec3 {
     let (pi, p_i) = (pos[i], p[i]);
-    let pmin = || js.iter().map(|&j| p[j as usize]).fold(p_i, f64::min);
+    let pmin = || least_pressure(p, p_i, js);
     // The pressure each pair's term is measured from (subtracted), or added for Zhang & Wan.
     let (base, sign) = match model {
         GradientModel::Koshizuka | GradientModel::CorrectedPmin => (pmin(), -1.0),
@@ -226,15 +344,21 @@ pub fn correction_matrix(
 
 /// sum_j (u_j - u_i) W(r_ij) over the neighbours `nbrs` of i within `re`: the Laplacian
 /// <lap u>_i = 2D/(n0 lambda0) times this sum (Koshizuka & Oka; docs/method.md, "Laplacian"), the
-/// viscous term of the predictor.
-pub fn laplacian_sum(pos: &[Vec3], u: &[Vec3], i: usize, nbrs: &[u32], re: f64) -> Vec3 {
-    let (pi, ui) = (pos[i], u[i]);
+/// viscous term of the predictor. `pairs` is scratch space.
+pub fn laplacian_sum(
+    pos: &[Vec3],
+    u: &[Vec3],
+    i: usize,
+    nbrs: &[u32],
+    re: f64,
+    pairs: &mut NearPairs,
+) -> Vec3 {
+    let ui = u[i];
+    pairs.gather(pos, &pos[i], nbrs, re);
     let mut s = Vec3::zeros();
-    for &j in nbrs {
-        let j = j as usize;
-        let w = kernel_of_r2((pos[j] - pi).norm_squared(), re);
+    for (&j, &w) in pairs.j().iter().zip(pairs.w()) {
         if w > 0.0 {
-            s += (u[j] - ui) * w;
+            s += (u[j as usize] - ui) * w;
         }
     }
     s
@@ -306,7 +430,9 @@ mod operator_tests {
                 let (nl, near) = lists(&pos, i, c.re, dim);
                 let (js, ws) = near.of(i);
                 let d_over_n0 = dim as f64 / c.n0;
-                let (n, f) = density_and_asymmetry(&pos, i, js, ws, d_over_n0);
+                let mut pairs = NearPairs::default();
+                pairs.gather(&pos, &pos[i], nl.of(i), c.re);
+                let (n, f) = density_and_asymmetry(&pos, i, &mut pairs, d_over_n0);
                 assert!((n - c.n0).abs() < 1e-9 * c.n0, "n0 D={dim} re={re}");
                 assert!(
                     f.norm() < 1e-9,
@@ -333,7 +459,8 @@ mod operator_tests {
                     .map(|r| Vec3::new(r.x * r.x, 2.0 * r.y * r.y, 3.0 * r.z * r.z))
                     .collect();
                 let want = Vec3::new(2.0, 4.0, if dim == 3 { 6.0 } else { 0.0 });
-                let l = laplacian_sum(&pos, &u, i, nl.of(i), c.re) * c.laplacian_factor(dim);
+                let l = laplacian_sum(&pos, &u, i, nl.of(i), c.re, &mut NearPairs::default())
+                    * c.laplacian_factor(dim);
                 assert!(
                     (l - want).norm() < 1e-9 * want.norm(),
                     "lap D={dim} re={re}: {l:?}"
@@ -347,6 +474,47 @@ mod operator_tests {
                 let dv = divergence(&pos, &u, i, js, ws, d_over_n0);
                 assert!((dv - want).abs() < 1e-9 * want, "div D={dim} re={re}: {dv}");
             }
+        }
+    }
+
+    /// The gathered pairs are the candidates not clearly beyond the radius, in their order, with the
+    /// weights of `kernel_of_r2` and the quotients W/r and W/r^2, to the bit.
+    #[test]
+    fn near_pairs_match_the_kernel_bit_for_bit() {
+        let l0 = 0.004;
+        let c = LatticeConstants::new(3, l0, 3.1);
+        let (mut pos, i) = lattice(3, l0, 4);
+        for (k, p) in pos.iter_mut().enumerate() {
+            p.x += ((k * 37 % 11) as f64 - 5.0) * 0.03 * l0;
+        }
+        let mut nl = NeighborList::default();
+        nl.build(&pos, |_| true, |k| k == i, c.re + 0.2 * l0, 3);
+        let mut pairs = NearPairs::default();
+        pairs.gather(&pos, &pos[i], nl.of(i), c.re);
+        let want: Vec<(u32, f64)> = nl
+            .of(i)
+            .iter()
+            .map(|&j| (j, (pos[j as usize] - pos[i]).norm_squared()))
+            .filter(|&(_, r2)| !clearly_beyond(r2, c.re))
+            .collect();
+        assert!(want.len() < nl.of(i).len());
+        let got: Vec<(u32, f64)> = pairs
+            .j()
+            .iter()
+            .copied()
+            .zip(pairs.r2().iter().copied())
+            .collect();
+        assert_eq!(got, want);
+        for (&w, &(_, r2)) in pairs.w().iter().zip(&want) {
+            assert_eq!(w.to_bits(), kernel_of_r2(r2, c.re).to_bits());
+        }
+        pairs.set_w_over_r();
+        for ((&q, &w), &(_, r2)) in pairs.quotient().iter().zip(pairs.w()).zip(&want) {
+            assert_eq!(q.to_bits(), (w / r2.sqrt()).to_bits());
+        }
+        pairs.set_w_over_r2();
+        for ((&q, &w), &(_, r2)) in pairs.quotient().iter().zip(pairs.w()).zip(&want) {
+            assert_eq!(q.to_bits(), (w / r2).to_bits());
         }
     }
 

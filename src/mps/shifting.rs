@@ -11,6 +11,7 @@
 //!                                surface, so its grad C has a normal part): no shift across the surface
 //! |dr_i|  <= 0.1 l0
 //! u_i     <- u_i + (grad u)_i . dr_i,  (grad u)_i . dr = D/n0 sum_j (u_j - u_i) (r_ij . dr)/r_ij^2 W
+//!                                                      = D/n0 G_i dr,  G_i = sum_j (u_j - u_i) r_ij^T/r_ij^2 W
 //! ```
 //!
 //! Every shift and velocity correction is computed from the positions and velocities before any
@@ -19,11 +20,12 @@
 //! and PPE recompute it.
 
 use crate::base::geometry::Vec3;
-use crate::mps::operators::kernel_of_r2;
+use crate::mps::operators::NearPairs;
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
 use crate::solver::stages::Timed;
+use nalgebra::Matrix3;
 
 /// The coefficients of the shift's diffusion coefficient D = a l0 |u| dt + floor l0^2.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,36 +61,40 @@ pub struct ShiftConstants {
     pub coef: LindShift,
 }
 
-/// A neighbour within re kept by the first pass of [`lind_shift_of`] for the second: j, r_ij, W, r^2.
-pub type ShiftPair = (u32, Vec3, f64, f64);
-
 /// The shift dr_i and the velocity correction du_i = (grad u)_i . dr_i of fluid particle i over its
-/// candidate neighbours `js` (module doc). Zero for a splash particle (n < n0/2). `pairs` is scratch
+/// candidate neighbours `js` (module doc), in one pass over the pairs within re: the pass sums n_i,
+/// grad C_i and the velocity-gradient tensor G_i = sum_j (u_j - u_i) (r_ij / r_ij^2 W)^T, so that
+/// du_i = D/n0 G_i dr_i once dr_i is known. Zero for a splash particle (n < n0/2). `pairs` is scratch
 /// space, reused from particle to particle.
 pub fn lind_shift_of(
     f: &ShiftFields,
     c: &ShiftConstants,
     i: usize,
     js: &[u32],
-    pairs: &mut Vec<ShiftPair>,
+    pairs: &mut NearPairs,
 ) -> (Vec3, Vec3) {
-    let pi = f.pos[i];
+    let (pi, ui) = (f.pos[i], f.vel[i]);
     let d_over_n0 = c.dim as f64 / c.n0;
-    let (mut n, mut grad_c) = (0.0, Vec3::zeros());
+    let (mut n, mut grad_c, mut grad_u) = (0.0, Vec3::zeros(), Matrix3::zeros());
     let band2 = c.re * c.re;
     let mut nearest_surface: Option<(f64, usize)> = None;
-    pairs.clear();
-    for &j in js {
-        let rij = f.pos[j as usize] - pi;
-        let r2 = rij.norm_squared();
-        let w = kernel_of_r2(r2, c.re);
+    pairs.gather(f.pos, &pi, js, c.re);
+    pairs.set_w_over_r2();
+    let found = pairs
+        .j()
+        .iter()
+        .zip(pairs.r2())
+        .zip(pairs.w())
+        .zip(pairs.quotient());
+    for (((&j, &r2), &w), &w_over_r2) in found {
         if w <= 0.0 || r2 == 0.0 {
             continue;
         }
-        pairs.push((j, rij, w, r2));
         let j = j as usize;
+        let a = (f.pos[j] - pi) * w_over_r2;
         n += w;
-        grad_c += rij * (w / r2);
+        grad_c += a;
+        grad_u += (f.vel[j] - ui) * a.transpose();
         if f.kind[j] == Kind::Fluid
             && f.surface[j]
             && r2 < band2
@@ -101,7 +107,7 @@ pub fn lind_shift_of(
         return (Vec3::zeros(), Vec3::zeros());
     }
     grad_c *= d_over_n0;
-    let speed = f.vel[i].norm();
+    let speed = ui.norm();
     let diffusion = c.coef.a * c.l0 * speed * c.dt + c.coef.floor * c.l0 * c.l0;
     let mut dr = -grad_c * diffusion;
     let normal_of = if f.surface[i] {
@@ -122,11 +128,7 @@ pub fn lind_shift_of(
     if m > cap {
         dr *= cap / m;
     }
-    let mut du = Vec3::zeros();
-    for &(j, rij, w, r2) in pairs.iter() {
-        du += (f.vel[j as usize] - f.vel[i]) * (rij.dot(&dr) * w / r2);
-    }
-    (dr, du * d_over_n0)
+    (dr, grad_u * dr * d_over_n0)
 }
 
 impl Fluid<'_> {
@@ -173,7 +175,7 @@ impl Fluid<'_> {
             surface: &self.surface,
             asymmetry: &self.asymmetry,
         };
-        let mut pairs = Vec::new();
+        let mut pairs = NearPairs::default();
         let moves: Vec<(Vec3, Vec3)> = (0..n_owned)
             .map(|i| {
                 if f.kind[i] == Kind::Fluid {
@@ -262,12 +264,64 @@ mod tests {
                 surface: &plain,
                 asymmetry: &asymmetry,
             };
-            let (dr_plain, _) = lind_shift_of(&f_plain, &c, i, list.of(i), &mut Vec::new());
+            let (dr_plain, _) =
+                lind_shift_of(&f_plain, &c, i, list.of(i), &mut NearPairs::default());
             assert!(dr_plain.norm() > 1e-5 * l0, "row {row}: {dr_plain:?}");
-            let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut Vec::new());
+            let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut NearPairs::default());
             assert!(dr.norm() < 1e-12 * l0, "row {row}: {dr:?}");
             assert!(du.norm() < 1e-12, "row {row}: {du:?}");
         }
+    }
+
+    /// On a disordered arrangement in a sheared velocity field, the velocity correction D/n0 G_i dr_i
+    /// is the sum of the module doc, D/n0 sum_j (u_j - u_i) (r_ij . dr)/r_ij^2 W, taken pair by pair
+    /// here: the same terms in another order, so equal to round-off (1e-12 relative).
+    #[test]
+    fn tensor_correction_is_the_pairwise_sum() {
+        let l0 = 0.01;
+        let mut pos = block(15, 15, l0);
+        let mut seed = 99u64;
+        for p in pos.iter_mut() {
+            for a in 0..2 {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                p[a] += ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.3 * l0;
+            }
+        }
+        let (list, c) = setup(&pos, l0);
+        let vel: Vec<Vec3> = pos
+            .iter()
+            .map(|p| Vec3::new(3.0 * p.y + p.x * p.x * 50.0, -p.x, 0.0))
+            .collect();
+        let kind = vec![Kind::Fluid; pos.len()];
+        let surface = vec![false; pos.len()];
+        let asymmetry = vec![Vec3::zeros(); pos.len()];
+        let f = ShiftFields {
+            pos: &pos,
+            vel: &vel,
+            kind: &kind,
+            surface: &surface,
+            asymmetry: &asymmetry,
+        };
+        let i = 7 * 15 + 7;
+        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut NearPairs::default());
+        assert!(dr.norm() > 1e-4 * l0, "{dr:?}");
+        let mut want = Vec3::zeros();
+        for &j in list.of(i) {
+            let j = j as usize;
+            let rij = pos[j] - pos[i];
+            let w = crate::mps::operators::kernel(rij.norm(), c.re);
+            if w > 0.0 {
+                want += (vel[j] - vel[i]) * (rij.dot(&dr) * w / rij.norm_squared());
+            }
+        }
+        want *= c.dim as f64 / c.n0;
+        assert!(want.norm() > 0.0);
+        assert!(
+            (du - want).norm() < 1e-12 * want.norm(),
+            "{du:?} vs {want:?}"
+        );
     }
 
     /// A particle displaced toward one neighbour moves back toward the lattice site (the shift points
@@ -291,7 +345,7 @@ mod tests {
             surface: &surface,
             asymmetry: &asymmetry,
         };
-        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut Vec::new());
+        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut NearPairs::default());
         assert!(dr.x < 0.0, "{dr:?}");
         assert!(dr.y.abs() < 1e-12 * l0, "{dr:?}");
         assert!(dr.norm() <= MAX_SHIFT * l0 * (1.0 + 1e-12));

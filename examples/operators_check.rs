@@ -92,7 +92,7 @@ fn evaluate(
         e.n.push(density_and_asymmetry(&p.pos, i, &mut pairs, d_over_n0).0);
         let model = GradientModel::Koshizuka;
         e.grad
-            .push(gradient(&p.pos, f, i, js, ws, model, false, d_over_n0));
+            .push(gradient(&p.pos, f, i, js, ws, model, d_over_n0));
         let lap =
             laplacian_sum(&p.pos, u, i, nl.of(i), lc.re, &mut pairs) * lc.laplacian_factor(dim);
         e.lap.push(lap);

@@ -124,6 +124,18 @@ pub enum InitialGuess {
     Zero,
 }
 
+impl GradientModel {
+    /// The form a particle takes: `CorrectedInterior` is `CorrectedPmin` near a free surface or a wall
+    /// (`near_boundary`) and `Corrected` elsewhere; every other model is itself.
+    pub fn at(self, near_boundary: bool) -> GradientModel {
+        match self {
+            GradientModel::CorrectedInterior if near_boundary => GradientModel::CorrectedPmin,
+            GradientModel::CorrectedInterior => GradientModel::Corrected,
+            m => m,
+        }
+    }
+}
+
 pub(super) fn default_gradient() -> GradientModel {
     GradientModel::Koshizuka
 }

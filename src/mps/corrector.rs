@@ -28,18 +28,11 @@ impl Fluid<'_> {
                 continue;
             }
             let (js, ws) = self.near.of(i);
-            let near_boundary =
-                prm.gradient == GradientModel::CorrectedInterior && self.near_boundary(i, js);
-            let grad = gradient(
-                &self.p.pos,
-                &self.p.pressure,
-                i,
-                js,
-                ws,
-                prm.gradient,
-                near_boundary,
-                d_over_n0,
-            );
+            let model = match prm.gradient {
+                GradientModel::CorrectedInterior => prm.gradient.at(self.near_boundary(i, js)),
+                m => m,
+            };
+            let grad = gradient(&self.p.pos, &self.p.pressure, i, js, ws, model, d_over_n0);
             self.u_new[i] = self.ustar[i] - grad * (dt / rho);
         }
         for i in 0..n_owned {

@@ -268,8 +268,8 @@ fn least_pressure(p: &[f64], p_i: f64, js: &[u32]) -> f64 {
 /// (docs/method.md, "Pressure gradient"): P_ij = P_j - P_min,i with P_min,i the least pressure of
 /// i and its neighbours (Koshizuka & Oka), or P_j + P_i (Zhang & Wan, always repulsive). The corrected
 /// models multiply the sum by the corrective matrix C_i of [`correction_matrix`], with
-/// P_ij = P_j - P_min,i or P_j - P_i; `CorrectedInterior` takes P_min,i when `near_boundary` (a free
-/// surface or a wall within the radius) and P_i otherwise. `d_over_n0` is D/n0.
+/// P_ij = P_j - P_min,i or P_j - P_i (`CorrectedInterior` is resolved per particle by
+/// [`GradientModel::at`] first; unresolved it takes P_min,i). `d_over_n0` is D/n0.
 pub fn gradient(
     pos: &[Vec3],
     p: &[f64],
@@ -277,16 +277,15 @@ pub fn gradient(
     js: &[u32],
     ws: &[f64],
     model: GradientModel,
-    near_boundary: bool,
     d_over_n0: f64,
 ) -> Vec3 {
     let (pi, p_i) = (pos[i], p[i]);
     let pmin = || least_pressure(p, p_i, js);
     // The pressure each pair's term is measured from (subtracted), or added for Zhang & Wan.
     let (base, sign) = match model {
-        GradientModel::Koshizuka | GradientModel::CorrectedPmin => (pmin(), -1.0),
-        GradientModel::CorrectedInterior if near_boundary => (pmin(), -1.0),
-        GradientModel::CorrectedInterior => (p_i, -1.0),
+        GradientModel::Koshizuka
+        | GradientModel::CorrectedPmin
+        | GradientModel::CorrectedInterior => (pmin(), -1.0),
         GradientModel::ZhangWan => (p_i, 1.0),
         GradientModel::Corrected => (p_i, -1.0),
     };
@@ -447,7 +446,7 @@ mod operator_tests {
                     GradientModel::CorrectedPmin,
                     GradientModel::Corrected,
                 ] {
-                    let g = gradient(&pos, &p, i, js, ws, model, false, d_over_n0);
+                    let g = gradient(&pos, &p, i, js, ws, model, d_over_n0);
                     assert!(
                         (g - a).norm() < 1e-9 * a.norm(),
                         "grad {model:?} D={dim} re={re}: {g:?}"
@@ -530,16 +529,7 @@ mod operator_tests {
         let (_, near) = lists(&pos, i, c.re, 2);
         let (js, ws) = near.of(i);
         let p: Vec<f64> = pos.iter().map(|r| rho * g * (h - r.y)).collect();
-        let grad = gradient(
-            &pos,
-            &p,
-            i,
-            js,
-            ws,
-            GradientModel::Koshizuka,
-            false,
-            2.0 / c.n0,
-        );
+        let grad = gradient(&pos, &p, i, js, ws, GradientModel::Koshizuka, 2.0 / c.n0);
         let want = Vec3::new(0.0, -rho * g, 0.0);
         assert!(
             (grad - want).norm() < 1e-9 * rho * g,
@@ -577,35 +567,18 @@ mod operator_tests {
             let d_over_n0 = dim as f64 / c.n0;
             let a = Vec3::new(3.0, -2.0, if dim == 3 { 1.5 } else { 0.0 });
             let p: Vec<f64> = pos.iter().map(|r| a.dot(r) + 7.0).collect();
-            let plain = gradient(
-                &pos,
-                &p,
-                i,
-                js,
-                ws,
-                GradientModel::Koshizuka,
-                false,
-                d_over_n0,
-            );
+            let plain = gradient(&pos, &p, i, js, ws, GradientModel::Koshizuka, d_over_n0);
             assert!((plain - a).norm() > 1e-2 * a.norm(), "D={dim}: {plain:?}");
             for model in [GradientModel::Corrected, GradientModel::CorrectedPmin] {
-                let g = gradient(&pos, &p, i, js, ws, model, false, d_over_n0);
+                let g = gradient(&pos, &p, i, js, ws, model, d_over_n0);
                 let err = if model == GradientModel::Corrected {
                     (g - a).norm()
                 } else {
                     // P_min adds C_i times the constant's (nonzero) plain gradient: only the linear part is exact.
                     let pm = js.iter().map(|&j| p[j as usize]).fold(p[i], f64::min);
                     let c0: Vec<f64> = pos.iter().map(|_| p[i] - pm).collect();
-                    let k = gradient(
-                        &pos,
-                        &c0,
-                        i,
-                        js,
-                        ws,
-                        GradientModel::ZhangWan,
-                        false,
-                        d_over_n0,
-                    ) * 0.5;
+                    let k =
+                        gradient(&pos, &c0, i, js, ws, GradientModel::ZhangWan, d_over_n0) * 0.5;
                     let cm = correction_matrix(&pos, i, js, ws, d_over_n0).unwrap();
                     (g - a - cm * k).norm()
                 };
@@ -616,9 +589,9 @@ mod operator_tests {
                 (false, GradientModel::Corrected),
                 (true, GradientModel::CorrectedPmin),
             ] {
-                let m = GradientModel::CorrectedInterior;
-                let g = gradient(&pos, &p, i, js, ws, m, near_boundary, d_over_n0);
-                let want = gradient(&pos, &p, i, js, ws, like, false, d_over_n0);
+                let m = GradientModel::CorrectedInterior.at(near_boundary);
+                let g = gradient(&pos, &p, i, js, ws, m, d_over_n0);
+                let want = gradient(&pos, &p, i, js, ws, like, d_over_n0);
                 assert_eq!(g, want, "D={dim}, near_boundary {near_boundary}");
             }
         }

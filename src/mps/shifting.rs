@@ -211,6 +211,27 @@ mod tests {
         pos
     }
 
+    /// The shift of particle i where every particle is interior fluid (no free surface).
+    fn interior_shift(
+        pos: &[Vec3],
+        vel: &[Vec3],
+        list: &NeighborList,
+        c: &ShiftConstants,
+        i: usize,
+    ) -> (Vec3, Vec3) {
+        let kind = vec![Kind::Fluid; pos.len()];
+        let surface = vec![false; pos.len()];
+        let asymmetry = vec![Vec3::zeros(); pos.len()];
+        let f = ShiftFields {
+            pos,
+            vel,
+            kind: &kind,
+            surface: &surface,
+            asymmetry: &asymmetry,
+        };
+        lind_shift_of(&f, c, i, list.of(i), &mut NearPairs::default())
+    }
+
     fn setup(pos: &[Vec3], l0: f64) -> (NeighborList, ShiftConstants) {
         let nd = LatticeConstants::new(2, l0, 3.1);
         let mut list = NeighborList::default();
@@ -294,18 +315,8 @@ mod tests {
             .iter()
             .map(|p| Vec3::new(3.0 * p.y + p.x * p.x * 50.0, -p.x, 0.0))
             .collect();
-        let kind = vec![Kind::Fluid; pos.len()];
-        let surface = vec![false; pos.len()];
-        let asymmetry = vec![Vec3::zeros(); pos.len()];
-        let f = ShiftFields {
-            pos: &pos,
-            vel: &vel,
-            kind: &kind,
-            surface: &surface,
-            asymmetry: &asymmetry,
-        };
         let i = 7 * 15 + 7;
-        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut NearPairs::default());
+        let (dr, du) = interior_shift(&pos, &vel, &list, &c, i);
         assert!(dr.norm() > 1e-4 * l0, "{dr:?}");
         let mut want = Vec3::zeros();
         for &j in list.of(i) {
@@ -335,17 +346,7 @@ mod tests {
         pos[i].x += 0.2 * l0;
         let (list, c) = setup(&pos, l0);
         let vel = vec![Vec3::new(0.3, -0.2, 0.0); pos.len()];
-        let kind = vec![Kind::Fluid; pos.len()];
-        let surface = vec![false; pos.len()];
-        let asymmetry = vec![Vec3::zeros(); pos.len()];
-        let f = ShiftFields {
-            pos: &pos,
-            vel: &vel,
-            kind: &kind,
-            surface: &surface,
-            asymmetry: &asymmetry,
-        };
-        let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut NearPairs::default());
+        let (dr, du) = interior_shift(&pos, &vel, &list, &c, i);
         assert!(dr.x < 0.0, "{dr:?}");
         assert!(dr.y.abs() < 1e-12 * l0, "{dr:?}");
         assert!(dr.norm() <= MAX_SHIFT * l0 * (1.0 + 1e-12));

@@ -60,6 +60,29 @@ fn main() -> ExitCode {
             }
         };
     }
+    if let Command::Identify {
+        case,
+        set,
+        experiment,
+        experiment_column,
+        out,
+    } = &cli.command
+    {
+        let req = mps_petsc::post::identification::IdentifyRequest {
+            case: case.clone(),
+            set: set.clone(),
+            experiment: experiment.clone(),
+            experiment_column: experiment_column.clone(),
+            out: out.clone(),
+        };
+        return match mps_petsc::post::identification::identify(&req) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                print_before_mpi(&format!("error: {}", error_text(&e)));
+                ExitCode::FAILURE
+            }
+        };
+    }
     if let Command::Audit {
         outdir,
         name,
@@ -361,6 +384,7 @@ fn dispatch(
         | Command::Plot { .. }
         | Command::Keys
         | Command::Audit { .. }
+        | Command::Identify { .. }
         | Command::Linear { .. } => {
             unreachable!("handled before MPI")
         }

@@ -120,3 +120,55 @@ fn structure_model_misfit_on_the_empty_record_is_small() {
     assert!(text.contains("lag behind roll run / exp"), "{text}");
     assert!(text.contains("27.4- 31.3"), "{text}");
 }
+
+/// `mps-petsc identify`: the structure model fitted to the empty record alone. The output-error fit
+/// reaches 0.054 deg RMS against the published parameters' 0.365 deg; the bound is 0.1 deg and at most a
+/// third of the published parameters' misfit. A missing record column is named in the error.
+#[test]
+fn identified_structure_fits_the_empty_record() {
+    let dir = common::scratch("identify");
+    let out = common::run(
+        0,
+        &[
+            "identify",
+            "cases/empty_tank.toml",
+            "--experiment",
+            "cases/data/tc9_a100_water_empty.csv",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        120,
+    );
+    assert!(out.status.success(), "{}", common::text(&out));
+    let s = Series::read_csv(&dir.join("identified_roll.csv")).unwrap();
+    let m = s.column("measured_deg").unwrap();
+    let rms = |col: &str| {
+        let y = s.column(col).unwrap();
+        (y.iter().zip(m).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() / m.len() as f64).sqrt()
+    };
+    let (fitted, published) = (rms("output_error_deg"), rms("case_deg"));
+    println!("identify: roll RMS {fitted:.3} deg (published parameters {published:.3} deg)");
+    assert!(fitted <= 0.1, "identified roll RMS {fitted} deg above 0.1");
+    assert!(fitted <= published / 3.0, "{fitted} against {published}");
+
+    let bad = common::run(
+        0,
+        &[
+            "identify",
+            "cases/empty_tank.toml",
+            "--experiment",
+            "cases/data/tc9_a100_water_empty.csv",
+            "--experiment-column",
+            "roll_nothing_deg",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        60,
+    );
+    let text = common::text(&bad);
+    assert!(!bad.status.success());
+    assert!(
+        text.contains("roll_nothing_deg") && text.contains("tc9_a100_water_empty.csv"),
+        "{text}"
+    );
+}

@@ -87,6 +87,24 @@ pub enum Command {
         #[arg(long, value_name = "CASE")]
         case: Option<PathBuf>,
     },
+    /// Fit the structure model (I0, S_G, K, B) to an empty-tank roll record: equation-error least
+    /// squares, then an output-error (Levenberg-Marquardt) fit of the simulated roll; prints both against
+    /// the case's parameters and writes OUT/identified_roll.csv and .png.
+    Identify {
+        /// A coupled case whose [roll] table and slider record drive the fit (e.g. cases/empty_tank.toml).
+        case: PathBuf,
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
+        /// Measured record (CSV with t_s and a roll column in degrees).
+        #[arg(long)]
+        experiment: PathBuf,
+        /// Roll column of the experiment file: the empty tank's.
+        #[arg(long, default_value = "roll_empty_deg")]
+        experiment_column: String,
+        /// Output directory.
+        #[arg(short, long, default_value = "out/identify")]
+        out: PathBuf,
+    },
     /// Solve PPE systems dumped by a run (-mps_dump_ppe DIR) with the solver the PETSc options give;
     /// prints iterations, setup and solve times (run_scripts/compare_preconditioners).
     PpeBench {
@@ -192,8 +210,10 @@ pub fn split_args(args: &[String]) -> (Vec<String>, Vec<String>) {
             ours.push(a.clone());
         }
     }
-    const SUBCOMMANDS: [&str; 10] = [
+    const SUBCOMMANDS: [&str; 12] = [
         "run",
+        "linear",
+        "identify",
         "check",
         "analyze",
         "plot",

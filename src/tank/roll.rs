@@ -102,20 +102,20 @@ pub fn moments(
     }
 }
 
-/// The fluid moment a measured roll record implies: the roll equation solved for Q_fluid,
-/// `Q_fluid = (I0 + m xi^2) phi'' - q_structure - q_excitation - q_damp`, with phi, phi' and phi'' from a
-/// quadratic least-squares (Savitzky-Golay) fit over +-`half_width` samples of a uniformly sampled record.
-/// Returns (t, Q_fluid) at the samples that have a full window; None when the sampling is not uniform.
-/// Applied to the empty tank's record it measures how well the structure model itself fits (Q ~ 0).
-pub fn implied_fluid_moment(
-    params: &RollParams,
-    t: &[f64],
-    phi: &[f64],
-    xi: &[f64],
-    xi_dot: &[f64],
-    half_width: usize,
-) -> Option<Vec<(f64, f64)>> {
-    let n = t.len().min(phi.len()).min(xi.len()).min(xi_dot.len());
+/// A record's value, rate and acceleration at sample `i`, from a quadratic least-squares
+/// (Savitzky-Golay) fit over +-half_width samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Smoothed {
+    pub i: usize,
+    pub value: f64,
+    pub rate: f64,
+    pub accel: f64,
+}
+
+/// [`Smoothed`] values at the samples of a uniformly sampled record that have a full window; None when
+/// the sampling is not uniform or the record is shorter than two windows.
+pub fn savitzky_golay(t: &[f64], y: &[f64], half_width: usize) -> Option<Vec<Smoothed>> {
+    let n = t.len().min(y.len());
     let m = half_width.max(1);
     if n < 2 * m + 2 {
         return None;
@@ -132,27 +132,54 @@ pub fn implied_fluid_moment(
     let mut out = Vec::with_capacity(n - 2 * m);
     for i in m..n - m {
         let (mut sy, mut sky, mut skky) = (0.0, 0.0, 0.0);
-        for (k, y) in (-(m as i64)..=m as i64).zip(&phi[i - m..=i + m]) {
+        for (k, y) in (-(m as i64)..=m as i64).zip(&y[i - m..=i + m]) {
             let k = k as f64;
             sy += y;
             sky += k * y;
             skky += k * k * y;
         }
-        let value = (s4 * sy - s2 * skky) / det;
-        let rate = sky / s2 / dt;
-        let accel = 2.0 * (nw * skky - s2 * sy) / det / (dt * dt);
-        let slider = SliderState {
-            xi: xi[i],
-            xi_dot: xi_dot[i],
-        };
-        let state = RollState {
-            phi: value,
-            phi_dot: rate,
-        };
-        let without_fluid = moments(params, &state, slider, 0.0);
-        let inertia = params.inertia_kg_m2 + params.slider_mass_kg * xi[i] * xi[i];
-        out.push((t[i], inertia * (accel - without_fluid.phi_ddot)));
+        out.push(Smoothed {
+            i,
+            value: (s4 * sy - s2 * skky) / det,
+            rate: sky / s2 / dt,
+            accel: 2.0 * (nw * skky - s2 * sy) / det / (dt * dt),
+        });
     }
+    Some(out)
+}
+
+/// The fluid moment a measured roll record implies: the roll equation solved for Q_fluid,
+/// `Q_fluid = (I0 + m xi^2) phi'' - q_structure - q_excitation - q_damp`, with phi, phi' and phi'' from
+/// [`savitzky_golay`] over +-`half_width` samples of a uniformly sampled record.
+/// Returns (t, Q_fluid) at the samples that have a full window; None when the sampling is not uniform.
+/// Applied to the empty tank's record it measures how well the structure model itself fits (Q ~ 0).
+pub fn implied_fluid_moment(
+    params: &RollParams,
+    t: &[f64],
+    phi: &[f64],
+    xi: &[f64],
+    xi_dot: &[f64],
+    half_width: usize,
+) -> Option<Vec<(f64, f64)>> {
+    let n = t.len().min(phi.len()).min(xi.len()).min(xi_dot.len());
+    let fits = savitzky_golay(&t[..n], &phi[..n], half_width)?;
+    let out = fits
+        .iter()
+        .map(|f| {
+            let i = f.i;
+            let slider = SliderState {
+                xi: xi[i],
+                xi_dot: xi_dot[i],
+            };
+            let state = RollState {
+                phi: f.value,
+                phi_dot: f.rate,
+            };
+            let without_fluid = moments(params, &state, slider, 0.0);
+            let inertia = params.inertia_kg_m2 + params.slider_mass_kg * xi[i] * xi[i];
+            (t[i], inertia * (f.accel - without_fluid.phi_ddot))
+        })
+        .collect();
     Some(out)
 }
 

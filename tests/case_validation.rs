@@ -3,6 +3,8 @@
 mod common;
 
 use mps_petsc::config::case::Case;
+use mps_petsc::mps::step::FluidParams;
+use mps_petsc::tank::side_walls::SideWallShear;
 use std::path::Path;
 
 const FILE: &str = "cases/antiroll_2d.toml";
@@ -121,6 +123,31 @@ fn valid_case_round_trips() {
     assert_eq!(back.numerics.l0, 0.004);
     assert_eq!(back.numerics.dt, 2e-4);
     assert_eq!(back.tank.breadth, 0.062);
+}
+
+#[test]
+fn side_wall_models_reach_the_predictor_in_2d_and_are_rejected_in_3d() {
+    let text = base();
+    for (value, name) in [
+        ("\"stokes_layer\"", "stokes_layer"),
+        ("\"channel\"", "channel"),
+    ] {
+        let set = format!("fluid.side_walls={value}");
+        let case = load(&text, &[&set, "fluid.side_wall_omega=3.0"]).expect("valid in 2D");
+        let (b, nu) = (case.tank.breadth, case.fluid.kinematic_viscosity);
+        let want = match name {
+            "channel" => SideWallShear::channel(b, nu, 3.0),
+            _ => SideWallShear::stokes_layers(b, nu, 3.0),
+        };
+        assert_eq!(FluidParams::from_case(&case).side_walls, Some(want));
+        let err = load(&text, &[&set, "numerics.dimension=3"]).unwrap_err();
+        assert!(
+            err.contains("fluid.side_walls") && err.contains(&format!("\"{name}\" models")),
+            "{err}"
+        );
+    }
+    let case = load(&text, &["fluid.side_walls=\"none\""]).unwrap();
+    assert_eq!(FluidParams::from_case(&case).side_walls, None);
 }
 
 #[test]

@@ -160,7 +160,7 @@ pub struct FluidSpec {
     /// 2D only: the shear of the front and back walls that a 2D run leaves out (docs/method.md "Side walls in 2D").
     #[serde(default)]
     pub side_walls: SideWalls,
-    /// Frequency of the side walls' Stokes layers, rad/s; default: the tank's first linear sloshing mode.
+    /// Frequency at which the side walls' shear is evaluated, rad/s; default: the tank's first linear sloshing mode.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub side_wall_omega: Option<f64>,
     /// The pressure a fresh run starts from.

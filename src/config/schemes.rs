@@ -31,8 +31,23 @@ pub enum SideWalls {
     /// A strictly 2D flow: no front and back walls.
     #[default]
     None,
-    /// Laminar oscillatory (Stokes) boundary layers on the two walls `tank.breadth` apart.
+    /// Laminar oscillatory (Stokes) boundary layers on the two walls `tank.breadth` apart, thin against
+    /// the breadth.
     StokesLayer,
+    /// The exact laminar flow oscillating between the two walls `tank.breadth` apart, for any thickness
+    /// of their layers.
+    Channel,
+}
+
+impl SideWalls {
+    /// The option's value in a case file.
+    pub fn name(self) -> &'static str {
+        match self {
+            SideWalls::None => "none",
+            SideWalls::StokesLayer => "stokes_layer",
+            SideWalls::Channel => "channel",
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -194,11 +194,12 @@ impl Case {
             }
         }
 
-        if f.side_walls == SideWalls::StokesLayer && n.dimension != 2 {
+        if f.side_walls != SideWalls::None && n.dimension != 2 {
             return Err(self.bad(
                 "fluid.side_walls",
                 format!(
-                    "\"stokes_layer\" models the walls a 2D run leaves out, but numerics.dimension = {} resolves them",
+                    "\"{}\" models the walls a 2D run leaves out, but numerics.dimension = {} resolves them",
+                    f.side_walls.name(),
                     n.dimension
                 ),
             ));

@@ -24,7 +24,7 @@ use crate::parallel::domain::{Domain, DomainError};
 use crate::particles::{BoundaryLayers, Kind, Particles};
 use crate::solver::ppe::{PpeError, PpeSolver, PpeStats, PpeSystem};
 use crate::solver::stages::{Stages, Timed};
-use crate::tank::side_walls::StokesLayers;
+use crate::tank::side_walls::SideWallShear;
 
 /// Physical and numerical constants of the fluid step.
 #[derive(Debug, Clone)]
@@ -66,20 +66,23 @@ pub struct FluidParams {
     pub ds_distance: Option<f64>,
     /// Surface particles take P = -rho (l0/2) g . n instead of 0.
     pub surface_half_spacing: bool,
-    /// The Stokes layers of the front and back walls a 2D run leaves out (None: off).
-    pub side_walls: Option<StokesLayers>,
+    /// The shear of the front and back walls a 2D run leaves out (None: off).
+    pub side_walls: Option<SideWallShear>,
 }
 
-/// The case's Stokes layers of the 2D side walls, at the first linear sloshing mode unless given.
-fn side_walls(case: &Case) -> Option<StokesLayers> {
+/// The case's shear of the 2D side walls, at the first linear sloshing mode unless given.
+fn side_walls(case: &Case) -> Option<SideWallShear> {
     let f = &case.fluid;
-    (f.side_walls == SideWalls::StokesLayer).then(|| {
-        let k = std::f64::consts::PI / case.tank.length;
-        let omega = f
-            .side_wall_omega
-            .unwrap_or_else(|| (f.gravity * k * (k * f.fill_height).tanh()).sqrt());
-        StokesLayers::new(case.tank.breadth, f.kinematic_viscosity, omega)
-    })
+    let model = match f.side_walls {
+        SideWalls::None => return None,
+        SideWalls::StokesLayer => SideWallShear::stokes_layers,
+        SideWalls::Channel => SideWallShear::channel,
+    };
+    let k = std::f64::consts::PI / case.tank.length;
+    let omega = f
+        .side_wall_omega
+        .unwrap_or_else(|| (f.gravity * k * (k * f.fill_height).tanh()).sqrt());
+    Some(model(case.tank.breadth, f.kinematic_viscosity, omega))
 }
 
 impl FluidParams {

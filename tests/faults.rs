@@ -177,27 +177,23 @@ fn dt_collapse_on_rank_1() {
     check_kept(&out, &spec);
 }
 
-/// With the CFL policy, a step in which a particle moves more than half a spacing (here one particle
-/// kicked to 1e3 m/s on rank 1, once) is taken again from the state before it with half the dt: the run
-/// completes, the series counts one rejected try at that step, and that step's dt is at most half the
-/// one before (times the policy's 1.1 growth bound). With numerics.max_retries = 0 the same kick stops
-/// the run with the Courant diagnostic.
-#[test]
-fn a_courant_violation_is_retried_with_half_the_dt() {
-    let spec = format!("kick@step={STEP},rank=1");
-    let run = |name: &str, extra: &[&str]| {
-        let out = common::scratch(name);
-        let mut args = base_args(&out);
-        args.extend(["--set", "numerics.dt_policy=cfl"].map(String::from));
-        args.extend(extra.iter().map(|s| s.to_string()));
-        let a: Vec<&str> = args.iter().map(String::as_str).collect();
-        let mut cmd = common::command(2, &a);
-        cmd.env("MPS_INJECT_FAULT", &spec);
-        let o = common::run_command(cmd, &spec, 120);
-        (out, o.status.success(), common::text(&o))
-    };
-    let (out, ok, t) = run("fault_kick", &[]);
-    assert!(ok, "{spec}: the retried run failed\n{t}");
+/// A 2-rank CFL run of the base case with `spec` injected and `extra` words: its output directory,
+/// whether it succeeded, and its text.
+fn run_cfl_with(spec: &str, name: &str, extra: &[&str]) -> (std::path::PathBuf, bool, String) {
+    let out = common::scratch(name);
+    let mut args = base_args(&out);
+    args.extend(["--set", "numerics.dt_policy=cfl"].map(String::from));
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut cmd = common::command(2, &a);
+    cmd.env("MPS_INJECT_FAULT", spec);
+    let o = common::run_command(cmd, spec, 120);
+    (out, o.status.success(), common::text(&o))
+}
+
+/// The run of `spec` completed with one rejected try, at step STEP, whose dt is at most half the one
+/// before (times the policy's 1.1 growth bound).
+fn check_one_retry(out: &Path, spec: &str) {
     let s = mps_petsc::post::analysis::Series::read_csv(&out.join("series.csv")).unwrap();
     let rejected = s.column("rejected_steps").unwrap();
     let dt = s.column("dt").unwrap();
@@ -205,7 +201,7 @@ fn a_courant_violation_is_retried_with_half_the_dt() {
     assert_eq!(
         rejected.iter().sum::<f64>(),
         1.0,
-        "rejected tries: {rejected:?}"
+        "{spec}: rejected tries: {rejected:?}"
     );
     assert_eq!(rejected[k], 1.0, "the kicked step is row {k}: {rejected:?}");
     assert!(
@@ -214,8 +210,20 @@ fn a_courant_violation_is_retried_with_half_the_dt() {
         dt[k],
         dt[k - 1]
     );
+}
 
-    let (_, ok0, t0) = run("fault_kick0", &["--set", "numerics.max_retries=0"]);
+/// With the CFL policy, a step in which a particle moves more than half a spacing (here one particle
+/// kicked to 1e3 m/s on rank 1, once) is taken again from the state before it with half the dt: the run
+/// completes, the series counts one rejected try at that step, and that step's dt is at most half the
+/// one before. With numerics.max_retries = 0 the same kick stops the run with the Courant diagnostic.
+#[test]
+fn a_courant_violation_is_retried_with_half_the_dt() {
+    let spec = format!("kick@step={STEP},rank=1");
+    let (out, ok, t) = run_cfl_with(&spec, "fault_kick", &[]);
+    assert!(ok, "{spec}: the retried run failed\n{t}");
+    check_one_retry(&out, &spec);
+
+    let (_, ok0, t0) = run_cfl_with(&spec, "fault_kick0", &["--set", "numerics.max_retries=0"]);
     assert!(!ok0, "{spec}: exit 0 without retries\n{t0}");
     for w in [
         "moves",
@@ -225,4 +233,15 @@ fn a_courant_violation_is_retried_with_half_the_dt() {
     ] {
         assert!(t0.contains(w), "{spec}: message lacks {w:?}\n{t0}");
     }
+}
+
+/// A particle that one step throws through a wall at a speed the step cannot carry (1e3 m/s, 1.5 m below
+/// the tank, beyond what the wall guard mirrors back, once) is the step's failure, not the run's: the step is retried with half the dt. A slow
+/// particle outside the tank stays a hard failure (`escape_is_detected_on_one_and_two_ranks`).
+#[test]
+fn a_particle_thrown_through_a_wall_is_retried() {
+    let spec = format!("throw@step={STEP},rank=1");
+    let (out, ok, t) = run_cfl_with(&spec, "fault_throw", &[]);
+    assert!(ok, "{spec}: the retried run failed\n{t}");
+    check_one_retry(&out, &spec);
 }

@@ -6,7 +6,8 @@
 //! that every failure mode is detected on the rank that sees it, agreed by all ranks, reported and
 //! cleaned up without a hang. KIND is one of `nan` (a NaN velocity), `escape` (a particle moved out of the
 //! tank), `collapse` (a number-density collapse), `ppe` (a NaN in the PPE right-hand side, so the solve
-//! diverges) and `dt` (a 1e6 m/s particle, so the CFL step collapses; needs `dt_policy = "cfl"`). The
+//! diverges) and `dt` (a 1e6 m/s particle, so the CFL step collapses; needs `dt_policy = "cfl"`), `kick` (a 1e3 m/s
+//! particle, once) and `throw` (the same, 1.5 m below the tank, past what the wall guard mirrors back, once). The
 //! variable is read once when a run starts; it is not meant for production runs.
 
 use crate::base::geometry::Vec3;
@@ -86,6 +87,9 @@ pub enum FaultKind {
     /// One fluid particle at 1e3 m/s after the collisions, once: a Courant violation that a retried
     /// step (which starts from the state before the kick) no longer meets.
     Kick,
+    /// A kick that also puts the particle past the bottom wall, once: one step's pressure throwing a
+    /// particle through a wall, which a retried, shorter step no longer meets.
+    Throw,
 }
 
 /// A parsed `MPS_INJECT_FAULT`.
@@ -101,7 +105,7 @@ impl Injection {
     /// Parses `KIND@step=N[,rank=R]`.
     pub fn parse(s: &str) -> Result<Injection, String> {
         let bad = |why: &str| {
-            format!("{INJECT_ENV}={s:?}: {why} (expected KIND@step=N[,rank=R], KIND one of nan, escape, collapse, ppe, dt, kick)")
+            format!("{INJECT_ENV}={s:?}: {why} (expected KIND@step=N[,rank=R], KIND one of nan, escape, collapse, ppe, dt, kick, throw)")
         };
         let (kind, rest) = s.split_once('@').ok_or_else(|| bad("no '@'"))?;
         let kind = match kind.trim() {
@@ -111,6 +115,7 @@ impl Injection {
             "ppe" => FaultKind::Ppe,
             "dt" => FaultKind::Dt,
             "kick" => FaultKind::Kick,
+            "throw" => FaultKind::Throw,
             _ => return Err(bad("unknown kind")),
         };
         let (mut step, mut rank) = (None, None);
@@ -204,6 +209,10 @@ impl Injection {
         if self.due(FaultKind::Kick, step, rank) {
             vel[i].x = 1e3;
         }
+        if self.due(FaultKind::Throw, step, rank) {
+            vel[i].y = -1e3;
+            pos[i].y -= 1.5;
+        }
     }
 }
 
@@ -231,7 +240,7 @@ impl Fluid<'_> {
         if let Some(inj) = self.inject {
             let kind = &self.p.kind[..self.p.n_owned];
             inj.plant_bad_particle(step, rank, kind, &mut self.p.pos, &mut self.p.vel);
-            if inj.kind == FaultKind::Kick && inj.step == step {
+            if matches!(inj.kind, FaultKind::Kick | FaultKind::Throw) && inj.step == step {
                 // Once: the retried step must not meet it again.
                 self.inject = None;
             }

@@ -122,13 +122,15 @@ impl Fluid<'_> {
         time: f64,
     ) -> Result<(), StepError> {
         let fluid = || (0..self.p.n_owned).filter(|&i| self.p.kind[i] == Kind::Fluid);
-        let hard = fluid().find_map(|i| self.check_particle(i, pose, step, time));
-        if let Some((rank, message)) = fault::agree_message(domain, hard.map(|e| e.to_string())) {
-            return Err(StepError::Agreed { rank, message });
-        }
+        // A particle too fast for the step is the step's failure, whatever else it did (a particle
+        // thrown through a wall by one step's pressure is one): the step is retried shorter.
         let fast = fluid().find_map(|i| self.check_courant(i, dt, step, time));
-        match fault::agree_message(domain, fast.map(|e| e.to_string())) {
-            Some((rank, message)) => Err(StepError::TooFast { rank, message }),
+        if let Some((rank, message)) = fault::agree_message(domain, fast.map(|e| e.to_string())) {
+            return Err(StepError::TooFast { rank, message });
+        }
+        let hard = fluid().find_map(|i| self.check_particle(i, pose, step, time));
+        match fault::agree_message(domain, hard.map(|e| e.to_string())) {
+            Some((rank, message)) => Err(StepError::Agreed { rank, message }),
             None => Ok(()),
         }
     }

@@ -110,9 +110,9 @@ impl Fluid<'_> {
 
     /// The checks of every owned fluid particle ([`Fluid::check_particle`]). Errors are agreed
     /// collectively, so no rank is left waiting in a collective; the first failing rank's diagnostic goes
-    /// to every rank. A hard fault (non-finite value, escape) wins over a Courant violation, which alone
-    /// is [`StepError::TooFast`]: the step, not the state, was wrong, and a smaller one may pass.
-    /// Collective.
+    /// to every rank. A Courant violation is tested first and is [`StepError::TooFast`]: the step, not
+    /// the state, was wrong, and a smaller one may pass, even where the fast particle also left the
+    /// tank. Then the hard faults (a non-finite value, a slow particle outside the tank). Collective.
     pub(super) fn check_particles(
         &self,
         domain: &Domain,

@@ -7,7 +7,7 @@
 use super::schemes::{default_gradient, default_guess, default_wall_pressure};
 pub use super::schemes::{
     CollisionModel, DtPolicy, GradientModel, InitialGuess, InitialPressure, ListRebuild,
-    ShiftingModel, SideWalls, SurfacePressure, WallFrame, WallPressure,
+    PpeWalls, ShiftingModel, SideWalls, SurfacePressure, WallFrame, WallPressure,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -247,6 +247,10 @@ pub struct NumericsSpec {
     /// rho (g - a_wall) . n with the tank's rigid acceleration ("accelerating").
     #[serde(default)]
     pub wall_frame: WallFrame,
+    /// The wall condition in the PPE rows beside walls that are not unknowns: "homogeneous" (dP/dn = 0)
+    /// or "hydrostatic" (the Neumann condition of the extrapolated wall pressure).
+    #[serde(default)]
+    pub ppe_walls: PpeWalls,
     /// dt_policy = "cfl": a step in which a particle moves more than half a spacing is taken again
     /// with half the dt, up to this many times (0: it stops the run).
     #[serde(default = "default_max_retries")]

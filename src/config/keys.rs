@@ -115,6 +115,7 @@ pub const KEYS: &[Key] = &[
     k("numerics.collision_model", "", T("\"inelastic\""), "`\"inelastic\"` (collisions at collision_distance) or `\"dynamic_stabilization\"` (Tsuruta et al. 2013, pairs closer than ds_alpha l0)"),
     k("numerics.ds_alpha", "l0", T("0.8"), "dynamic_stabilization: l_DS, the spacing it restores"),
     k("numerics.max_retries", "", T("3"), "dt_policy = \"cfl\": a step in which a particle moves more than 0.5 l0 is taken again with half the dt, up to this many times (0: it stops the run)"),
+    k("numerics.ppe_walls", "", T("\"homogeneous\""), "wall condition in the PPE rows beside walls that are not unknowns: `\"homogeneous\"` (dP/dn = 0) or `\"hydrostatic\"` (the Neumann condition of the extrapolated wall pressure, in the frame of `wall_frame`)"),
     k("numerics.wall_frame", "", T("\"inertial\""), "Neumann condition of the extrapolated wall pressure: `\"inertial\"` (rho g . n) or `\"accelerating\"` (rho (g - a_wall) . n, the tank's rigid acceleration)"),
     k("numerics.skin", "l0", T("0.2"), "Verlet skin: the lists hold the pairs within re_max + skin, kept while no particle can have moved half of it"),
     k("numerics.list_rebuild", "", T("\"skin\""), "`\"skin\"`: neighbour lists and ghosts kept over steps until a particle may have moved half the skin (0.2 l0); `\"every_step\"`: rebuilt every step (to compare against)"),

@@ -15,6 +15,18 @@ pub enum WallFrame {
     Accelerating,
 }
 
+/// The wall condition in the PPE rows of fluid particles beside walls that are not unknowns.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PpeWalls {
+    /// Wall and dummy neighbours are left out of the row: dP/dn = 0.
+    #[default]
+    Homogeneous,
+    /// Each wall or dummy neighbour j enters with P_j = P_i + rho (g - a_j) . (r_j - r_i): the Neumann
+    /// condition of the extrapolated wall pressure, in the frame `wall_frame` sets.
+    Hydrostatic,
+}
+
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum InitialPressure {

@@ -167,7 +167,7 @@ impl Fluid<'_> {
     /// rho (g - a_w) at a wall point: the pressure gradient of fluid at rest relative to the tank there,
     /// with a_w the tank's rigid acceleration when `wall_accelerating`, else 0 (docs/method.md,
     /// "Wall pressure").
-    fn body_force_at(&self, at: &Vec3) -> Vec3 {
+    pub(super) fn body_force_at(&self, at: &Vec3) -> Vec3 {
         let prm = &self.params;
         let mut g = Vec3::new(0.0, -prm.gravity, 0.0);
         if prm.wall_accelerating {

@@ -76,6 +76,9 @@ pub struct RowData<'a> {
     pub number_density: &'a [f64],
     /// P^n, Pa.
     pub pressure: &'a [f64],
+    /// rho (g - a) at the wall and dummy particles, zero at the fluid (`ppe_walls = "hydrostatic"`);
+    /// None leaves those neighbours out of the rows (dP/dn = 0).
+    pub head: Option<&'a [Vec3]>,
 }
 
 /// The constants of the rows of one step.
@@ -103,7 +106,10 @@ pub struct RowConstants {
 /// (neighbours, weights W(r_ij) of the Laplacian radius) that are not [`NEUMANN`]; off-diagonal -a_ij
 /// for an unknown j; a Dirichlet j's share a_ij P_j goes to the right-hand side, which is
 /// -[(1 - gamma) rho/dt <div u*>_i - gamma rho/dt^2 (n*_i - n0)/n0] + P^n_i/(c dt)^2 + sum_Dirichlet a_ij P_j,
-/// the divergence over the pairs `near` (neighbours, weights) of the number-density radius.
+/// the divergence over the pairs `near` (neighbours, weights) of the number-density radius. With a
+/// `head`, a [`NEUMANN`] wall or dummy j adds a_ij (P_j - P_i) with P_j - P_i = head_j . (r_j - r_i)
+/// (known) to the right-hand side: the Neumann condition dP/dn = rho (g - a) . n that the extrapolated
+/// wall pressure and the gradient use.
 pub fn build_row(
     d: &RowData,
     c: &RowConstants,
@@ -121,6 +127,9 @@ pub fn build_row(
         let j = j as usize;
         let role = PpeRole::of(d.code[j]);
         if role == PpeRole::Neumann {
+            if let Some(head) = d.head {
+                known += c.lap_factor * wl * head[j].dot(&(d.pos[j] - d.pos[i]));
+            }
             continue;
         }
         if wl > 0.0 {
@@ -190,6 +199,15 @@ impl Fluid<'_> {
     /// The rows of this rank's unknowns ([`build_row`]), the previous pressure as the initial guess.
     pub(super) fn assemble(&mut self, first_row: i32, dt: f64, report: &mut StepReport) {
         let t_ops = Timed::start(&self.stages, |s| s.operators);
+        if self.params.ppe_wall_head {
+            let head: Vec<Vec3> = (0..self.p.len())
+                .map(|i| match self.p.kind[i] {
+                    Kind::Fluid => Vec3::zeros(),
+                    _ => self.body_force_at(&self.p.pos[i]),
+                })
+                .collect();
+            self.head = head;
+        }
         let prm = &self.params;
         let c = RowConstants {
             lap_factor: self.lap.laplacian_factor(prm.dim),
@@ -208,6 +226,7 @@ impl Fluid<'_> {
             dirichlet: &self.dirichlet,
             number_density: &self.number_density,
             pressure: &self.p.pressure,
+            head: prm.ppe_wall_head.then_some(&self.head[..]),
         };
         self.sys.clear();
         self.sys.first_row = first_row as usize;
@@ -358,6 +377,7 @@ mod tests {
             dirichlet: &dirichlet,
             number_density: &number_density,
             pressure: &pressure,
+            head: None,
         };
         let c = RowConstants {
             lap_factor: 2.0,

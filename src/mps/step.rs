@@ -10,7 +10,7 @@
 
 use crate::base::geometry::{Pose, TankBox, Vec3};
 use crate::config::case::{
-    Case, CollisionModel, GradientModel, ShiftingModel, SideWalls, SurfacePressure, WallFrame,
+    Case, CollisionModel, GradientModel, PpeWalls, ShiftingModel, SideWalls, SurfacePressure, WallFrame,
     WallPressure,
 };
 use crate::mps::diagnostics::Local;
@@ -55,6 +55,9 @@ pub struct FluidParams {
     /// The extrapolation's Neumann condition includes the tank's rigid acceleration
     /// (`wall_frame = "accelerating"`).
     pub wall_accelerating: bool,
+    /// Wall and dummy neighbours enter the PPE rows through the extrapolation's Neumann condition
+    /// (`ppe_walls = "hydrostatic"`).
+    pub ppe_wall_head: bool,
     pub gradient: GradientModel,
     /// Distance below which approaching particles collide, m (0: off).
     pub collision_distance: f64,
@@ -109,6 +112,7 @@ impl FluidParams {
             wall_ppe: n.wall_pressure == WallPressure::Ppe,
             wall_mirror: n.wall_pressure == WallPressure::Mirror,
             wall_accelerating: n.wall_frame == WallFrame::Accelerating,
+            ppe_wall_head: n.ppe_walls == PpeWalls::Hydrostatic && n.wall_pressure != WallPressure::Ppe,
             gradient: n.gradient,
             collision_distance: n.collision_distance * l0,
             shifting: n.shifting,
@@ -303,6 +307,8 @@ pub struct Fluid<'p> {
     pub(super) near: WeightedList,
     pub(super) sys: PpeSystem,
     pub(super) solution: Vec<f64>,
+    /// rho (g - a) at the local wall and dummy particles for the PPE rows' wall condition.
+    pub(super) head: Vec<Vec3>,
     pub(super) ppe: PpeSolver<'p>,
     pub(super) halo_width: f64,
     /// Neighbours within the number-density radius in the ideal lattice (collapse test).
@@ -356,6 +362,7 @@ impl<'p> Fluid<'p> {
             near: WeightedList::default(),
             sys: PpeSystem::default(),
             solution: Vec::new(),
+            head: Vec::new(),
             ppe,
             halo_width,
             count0,

@@ -6,8 +6,8 @@
 
 use super::schemes::{default_gradient, default_guess, default_wall_pressure};
 pub use super::schemes::{
-    CollisionModel, DtPolicy, GradientModel, InitialGuess, InitialPressure, ListRebuild,
-    PpeWalls, ShiftingModel, SideWalls, SurfacePressure, WallFrame, WallPressure,
+    CollisionModel, DtPolicy, GradientModel, InitialGuess, InitialPressure, ListRebuild, PpeWalls,
+    ShiftingModel, SideWalls, SurfacePressure, WallFrame, WallPressure,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

@@ -413,6 +413,23 @@ mod tests {
         // b = (1 - 0.5) 2/0.1 0.5 - 0.5 2/0.01 (3 - 4)/4 = 5 + 25; rhs = -b + kc P^n + a P_Dirichlet
         // = -30 + 1000 + 100.
         assert!((rhs - 1070.0).abs() < 1e-12 * 1070.0, "rhs {rhs}");
+
+        // With the hydrostatic wall condition the Neumann neighbour at (-1, 0), W(1) = 1, enters with
+        // P_3 - P_0 = head_3 . (r_3 - r_0) = (7, 5) . (-1, 0) = -7: the rhs gains a (P_3 - P_0) = 2 (-7);
+        // the matrix is unchanged.
+        let mut head = [Vec3::zeros(); 6];
+        head[3] = Vec3::new(7.0, 5.0, 0.0);
+        let dh = RowData {
+            head: Some(&head),
+            ..d
+        };
+        let mut row_h = Vec::new();
+        let rhs_h = build_row(&dh, &c, 0, near, (lap.j(), lap.w()), &mut row_h);
+        assert_eq!(row_h, row);
+        assert!(
+            (rhs_h - (1070.0 - 14.0)).abs() < 1e-12 * 1070.0,
+            "rhs {rhs_h}"
+        );
     }
 
     #[test]

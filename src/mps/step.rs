@@ -10,8 +10,8 @@
 
 use crate::base::geometry::{Pose, TankBox, Vec3};
 use crate::config::case::{
-    Case, CollisionModel, GradientModel, PpeWalls, ShiftingModel, SideWalls, SurfacePressure, WallFrame,
-    WallPressure,
+    Case, CollisionModel, GradientModel, PpeWalls, ShiftingModel, SideWalls, SurfacePressure,
+    WallFrame, WallPressure,
 };
 use crate::mps::diagnostics::Local;
 use crate::mps::fault::{self, Injection};
@@ -112,7 +112,8 @@ impl FluidParams {
             wall_ppe: n.wall_pressure == WallPressure::Ppe,
             wall_mirror: n.wall_pressure == WallPressure::Mirror,
             wall_accelerating: n.wall_frame == WallFrame::Accelerating,
-            ppe_wall_head: n.ppe_walls == PpeWalls::Hydrostatic && n.wall_pressure != WallPressure::Ppe,
+            ppe_wall_head: n.ppe_walls == PpeWalls::Hydrostatic
+                && n.wall_pressure != WallPressure::Ppe,
             gradient: n.gradient,
             collision_distance: n.collision_distance * l0,
             shifting: n.shifting,

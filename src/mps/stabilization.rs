@@ -10,6 +10,10 @@
 //! u_i <- u_i - dt/rho grad P_DS,i;   r_i <- r_i - dt^2/rho grad P_DS,i
 //! ```
 //!
+//! Each pair's term, (D/n0) dt dP_DS,ij W / (rho r_ij), is held to m_j/(m_i + m_j) du_DS,ij: for a pair
+//! much closer than l_DS, W(r)/r would otherwise push it apart by more than the gap in one step (by
+//! 2.6x at 0.1 l0 in 2D), with a speed that grows as 1/dt, so that no shorter retried step could pass.
+//!
 //! dP_DS,ij is symmetric and e_ij antisymmetric, so between fluid particles the pair's momentum is
 //! conserved exactly. Every pair acts, approaching or not: it is a pressure that holds a minimum
 //! spacing, not an impulse; it vanishes for r >= l_DS. All updates are computed before any particle
@@ -63,7 +67,13 @@ pub fn ds_velocity_change(
         let share = if kind[j] == Kind::Fluid { 0.5 } else { 1.0 };
         let gap = (l_ds - r) / dt;
         // -dt/rho * (dP/r) e_ij W with dP = rho share gap^2.
-        du -= rij * (dt * share * gap * gap * kernel(r, re) / (r * r));
+        let mut m = dt * share * gap * gap * kernel(r, re) / (r * r);
+        // Below about 0.28 l0 in 2D (0.12 l0 in 3D) W/r would move i by more than its share of the
+        // gap, and the pair past l_DS: the pair's change is held to the speed that restores l_DS.
+        if m * r * d_over_n0 > share * gap {
+            m = share * gap / (r * d_over_n0);
+        }
+        du -= rij * m;
     }
     du * d_over_n0
 }
@@ -147,6 +157,42 @@ mod tests {
         let wall = vec![Kind::Fluid, Kind::Wall, Kind::Fluid, Kind::Fluid];
         let du_wall = ds_velocity_change(&pos, &wall, 0, &[1], &c);
         assert!((du_wall - du0 * 2.0).norm() < 1e-12 * du0.norm());
+    }
+
+    /// Two fluid particles 0.1 l0 apart are moved apart by at most the gap to l_DS in one step, at any
+    /// dt (the kernel's W/r alone would push them 2.6x past it); at 0.5 l0 the hold does not act (the
+    /// change equals the formula's).
+    #[test]
+    fn a_very_close_pair_is_not_pushed_past_l_ds() {
+        let l0 = 0.008;
+        let kind = vec![Kind::Fluid; 2];
+        for dt in [2e-3, 2.5e-4] {
+            let c = DsConstants {
+                l_ds: 0.8 * l0,
+                re: 3.1 * l0,
+                d_over_n0: 2.0 / 13.5132,
+                dt,
+            };
+            let pos = vec![Vec3::zeros(), Vec3::new(0.1 * l0, 0.0, 0.0)];
+            let du: Vec<Vec3> = (0..2)
+                .map(|i| ds_velocity_change(&pos, &kind, i, &[1 - i as u32], &c))
+                .collect();
+            let opened = (pos[1].x + du[1].x * dt) - (pos[0].x + du[0].x * dt);
+            assert!(
+                (opened - 0.8 * l0).abs() < 1e-9 * l0,
+                "dt {dt}: the pair opens to {} l0",
+                opened / l0
+            );
+            let pos = vec![Vec3::zeros(), Vec3::new(0.5 * l0, 0.0, 0.0)];
+            let du1 = ds_velocity_change(&pos, &kind, 1, &[0], &c);
+            let gap = 0.3 * l0 / dt;
+            let formula = dt * 0.5 * gap * gap * kernel(0.5 * l0, c.re) / (0.5 * l0) * c.d_over_n0;
+            assert!(
+                (du1.x - formula).abs() < 1e-12 * formula,
+                "{} {formula}",
+                du1.x
+            );
+        }
     }
 
     /// A pair approaching head-on at closing speed v below l_DS is stopped within a bounded number of

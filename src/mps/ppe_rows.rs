@@ -142,7 +142,14 @@ pub fn build_row(
         }
     }
     row[0].1 = diag;
-    row.sort_unstable_by_key(|e| e.0);
+    // The lists' id order usually gives the columns in order already: then the diagonal only moves
+    // to its place.
+    if row[1..].is_sorted_by_key(|e| e.0) {
+        let at = row[1..].partition_point(|e| e.0 < row[0].0);
+        row[..=at].rotate_left(1);
+    } else {
+        row.sort_unstable_by_key(|e| e.0);
+    }
     let compress = (d.number_density[i] - c.n0) / c.n0;
     let b = (1.0 - c.gamma) * c.rho / c.dt * div - c.gamma * c.rho / (c.dt * c.dt) * compress;
     -b + c.kc * d.pressure[i] + known

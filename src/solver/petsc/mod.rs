@@ -2,15 +2,18 @@
 //! [`Petsc`], [`Matrix`], [`Vector`] and [`Ksp`] only. Objects borrow the [`Petsc`] guard, so the compiler
 //! enforces the order "destroy objects, PetscFinalize, drop the rsmpi universe".
 
+mod binary;
 mod error;
 mod ksp;
 mod mat;
+mod split_csr;
 pub(crate) mod sys;
 mod vector;
 
+pub use binary::BinaryReader;
 pub use error::{PetscError, PetscResult};
 pub use ksp::{Ksp, KspSettings, SolveStats};
-pub use mat::{BinaryReader, Matrix, MatrixInfo, SplitCsr};
+pub use mat::{Matrix, MatrixInfo, SplitCsr};
 pub use vector::Vector;
 
 use error::{check, check_in_drop};

@@ -105,6 +105,36 @@ pub struct OutputErrorFit {
     pub corr_i0_sg: f64,
 }
 
+/// Central-difference columns of the Jacobian of `residual` at `s`, each scaled by `scale[k]` (the
+/// derivative with respect to s_k / scale_k), so the Levenberg-Marquardt damping is unit-free.
+fn scaled_jacobian(
+    residual: &impl Fn(&Structure) -> Vec<f64>,
+    s: &Structure,
+    scale: &Structure,
+) -> Vec<Vec<f64>> {
+    (0..4)
+        .map(|k| {
+            let h = 1e-5 * scale[k];
+            let (mut up, mut dn) = (*s, *s);
+            up[k] += h;
+            dn[k] -= h;
+            let (ru, rd) = (residual(&up), residual(&dn));
+            ru.iter()
+                .zip(&rd)
+                .map(|(a, b)| (a - b) / (2.0 * h) * scale[k])
+                .collect()
+        })
+        .collect()
+}
+
+/// J^T J and J^T r of the Jacobian columns `cols`.
+fn normal_equations(cols: &[Vec<f64>], r: &[f64]) -> (Matrix4<f64>, Vector4<f64>) {
+    let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| a * b).sum::<f64>();
+    let jtj = Matrix4::from_fn(|a, b| dot(&cols[a], &cols[b]));
+    let jtr = Vector4::from_fn(|a, _| dot(&cols[a], r));
+    (jtj, jtr)
+}
+
 /// Levenberg-Marquardt on the roll's residual `simulate - phi`, from `start`, with central-difference
 /// Jacobians. None when the normal equations become singular.
 pub fn output_error_fit(
@@ -120,36 +150,16 @@ pub fn output_error_fit(
         sim.iter().zip(phi).map(|(a, b)| a - b).collect()
     };
     let cost = |r: &[f64]| r.iter().map(|x| x * x).sum::<f64>();
+    let scale_of = |s: &Structure| -> Structure { std::array::from_fn(|k| s[k].abs().max(1e-3)) };
     let mut s = *start;
     let mut r = residual(&s);
     let mut c = cost(&r);
     let mut lambda = 1e-3;
     let mut iterations = 0;
-    let mut jtj = Matrix4::<f64>::zeros();
     for it in 1..=60 {
         iterations = it;
-        // Columns of J, scaled by each parameter's magnitude so the damping is unit-free.
-        let scale: Structure = std::array::from_fn(|k| s[k].abs().max(1e-3));
-        let cols: Vec<Vec<f64>> = (0..4)
-            .map(|k| {
-                let h = 1e-5 * scale[k];
-                let (mut up, mut dn) = (s, s);
-                up[k] += h;
-                dn[k] -= h;
-                let (ru, rd) = (residual(&up), residual(&dn));
-                ru.iter()
-                    .zip(&rd)
-                    .map(|(a, b)| (a - b) / (2.0 * h) * scale[k])
-                    .collect()
-            })
-            .collect();
-        let mut jtr = Vector4::<f64>::zeros();
-        for a in 0..4 {
-            jtr[a] = cols[a].iter().zip(&r).map(|(x, y)| x * y).sum();
-            for b in 0..4 {
-                jtj[(a, b)] = cols[a].iter().zip(&cols[b]).map(|(x, y)| x * y).sum();
-            }
-        }
+        let scale = scale_of(&s);
+        let (jtj, jtr) = normal_equations(&scaled_jacobian(&residual, &s, &scale), &r);
         let mut improved = false;
         for _ in 0..12 {
             let mut lhs = jtj;
@@ -175,29 +185,13 @@ pub fn output_error_fit(
             break;
         }
     }
-    // Covariance at the final point (unscaled units).
-    let scale: Structure = std::array::from_fn(|k| s[k].abs().max(1e-3));
-    let cols: Vec<Vec<f64>> = (0..4)
-        .map(|k| {
-            let h = 1e-5 * scale[k];
-            let (mut up, mut dn) = (s, s);
-            up[k] += h;
-            dn[k] -= h;
-            let (ru, rd) = (residual(&up), residual(&dn));
-            ru.iter()
-                .zip(&rd)
-                .map(|(a, b)| (a - b) / (2.0 * h))
-                .collect()
-        })
-        .collect();
-    for a in 0..4 {
-        for b in 0..4 {
-            jtj[(a, b)] = cols[a].iter().zip(&cols[b]).map(|(x, y)| x * y).sum();
-        }
-    }
+    // Covariance at the final point: with J = Js D (D the scales), (J^T J)^-1 = D (Js^T Js)^-1 D.
+    let scale = scale_of(&s);
+    let (jtj, _) = normal_equations(&scaled_jacobian(&residual, &s, &scale), &r);
     let n = r.len();
     let sigma2 = c / (n.saturating_sub(4).max(1)) as f64;
-    let cov = jtj.try_inverse()? * sigma2;
+    let inv = jtj.try_inverse()?;
+    let cov = Matrix4::from_fn(|a, b| inv[(a, b)] * scale[a] * scale[b] * sigma2);
     let std_error: Structure = std::array::from_fn(|k| cov[(k, k)].max(0.0).sqrt());
     let corr_i0_sg = cov[(0, 1)] / (std_error[0] * std_error[1]);
     Some(OutputErrorFit {

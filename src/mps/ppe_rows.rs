@@ -207,12 +207,13 @@ impl Fluid<'_> {
     pub(super) fn assemble(&mut self, first_row: i32, dt: f64, report: &mut StepReport) {
         let t_ops = Timed::start(&self.stages, |s| s.operators);
         if self.params.ppe_wall_head {
-            let head: Vec<Vec3> = (0..self.p.len())
-                .map(|i| match self.p.kind[i] {
-                    Kind::Fluid => Vec3::zeros(),
-                    _ => self.body_force_at(&self.p.pos[i]),
-                })
-                .collect();
+            // The buffer is kept across steps; taken out while body_force_at borrows self.
+            let mut head = std::mem::take(&mut self.head);
+            head.clear();
+            head.extend((0..self.p.len()).map(|i| match self.p.kind[i] {
+                Kind::Fluid => Vec3::zeros(),
+                _ => self.body_force_at(&self.p.pos[i]),
+            }));
             self.head = head;
         }
         let prm = &self.params;

@@ -84,6 +84,9 @@ def measure(path, phi, dphi, l0, dim, breadth=0.062):
         pos = h["position"][()][kind == 0]
         vel = h["velocity"][()][kind == 0]
         nd = h["number_density"][()][kind == 0]
+    if pos.shape[1] == 2:
+        pos = np.column_stack([pos, np.zeros(len(pos))])
+        vel = np.column_stack([vel, np.zeros(len(vel))])
     bx, by, ux, uy = to_tank(pos, vel, phi, dphi)
     z = pos[:, 2]
     slabs = [(z >= a) & (z < a + 2 * l0) for a in np.arange(0.0, breadth, 2 * l0)] if dim == 3 else [np.ones(len(bx), bool)]

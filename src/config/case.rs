@@ -6,8 +6,8 @@
 
 use super::schemes::{default_gradient, default_guess, default_wall_pressure};
 pub use super::schemes::{
-    CollisionModel, DtPolicy, GradientModel, InitialGuess, InitialPressure, ListRebuild, PpeWalls,
-    ShiftingModel, SideWalls, SurfacePressure, WallFrame, WallPressure,
+    CollisionModel, DsWalls, DtPolicy, GradientModel, InitialGuess, InitialPressure, ListRebuild,
+    PpeWalls, ShiftingModel, SideWalls, SurfacePressure, WallFrame, WallPressure,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -243,6 +243,10 @@ pub struct NumericsSpec {
     /// l_DS / l0 of the dynamic stabilisation.
     #[serde(default = "default_ds_alpha")]
     pub ds_alpha: f64,
+    /// What the dynamic stabilisation holds fluid off at the walls: "particles" (the wall particles)
+    /// or "mirror" (the fluid particle's image across the inner wall surface).
+    #[serde(default)]
+    pub ds_walls: DsWalls,
     /// The Neumann condition of the extrapolated wall pressure: dP/dn = rho g . n ("inertial") or
     /// rho (g - a_wall) . n with the tank's rigid acceleration ("accelerating").
     #[serde(default)]

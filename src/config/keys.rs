@@ -114,6 +114,7 @@ pub const KEYS: &[Key] = &[
     k("numerics.shifting_floor", "", T("0.001"), "lind: A_floor, the velocity-independent part of D"),
     k("numerics.collision_model", "", T("\"inelastic\""), "`\"inelastic\"` (collisions at collision_distance) or `\"dynamic_stabilization\"` (Tsuruta et al. 2013, pairs closer than ds_alpha l0)"),
     k("numerics.ds_alpha", "l0", T("0.8"), "dynamic_stabilization: l_DS, the spacing it restores"),
+    k("numerics.ds_walls", "", T("\"particles\""), "dynamic_stabilization at the walls: `\"particles\"` (the wall particles) or `\"mirror\"` (each fluid particle's image across the inner wall surface)"),
     k("numerics.max_retries", "", T("3"), "dt_policy = \"cfl\": a step in which a particle moves more than 0.5 l0 is taken again with half the dt, up to this many times (0: it stops the run)"),
     k("numerics.ppe_walls", "", T("\"homogeneous\""), "wall condition in the PPE rows beside walls that are not unknowns: `\"homogeneous\"` (dP/dn = 0) or `\"hydrostatic\"` (the Neumann condition of the extrapolated wall pressure, in the frame of `wall_frame`)"),
     k("numerics.wall_frame", "", T("\"inertial\""), "Neumann condition of the extrapolated wall pressure: `\"inertial\"` (rho g . n) or `\"accelerating\"` (rho (g - a_wall) . n, the tank's rigid acceleration)"),

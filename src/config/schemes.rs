@@ -132,6 +132,18 @@ pub enum CollisionModel {
     DynamicStabilization,
 }
 
+/// What the dynamic stabilisation holds fluid particles off at the walls.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DsWalls {
+    /// The wall particles, as fluid ones (infinite mass).
+    #[default]
+    Particles,
+    /// Each fluid particle's mirror image across the inner wall surface (crate::mps::stabilization):
+    /// the wall's own surface, without the holes of its particle lattice.
+    Mirror,
+}
+
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ListRebuild {

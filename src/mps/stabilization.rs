@@ -14,12 +14,20 @@
 //! much closer than l_DS, W(r)/r would otherwise push it apart by more than the gap in one step (by
 //! 2.6x at 0.1 l0 in 2D), with a speed that grows as 1/dt, so that no shorter retried step could pass.
 //!
+//! With `ds_walls = "mirror"` the wall and dummy particles take no part, and each fluid particle
+//! closer than l_DS/2 to an inner wall surface meets its own mirror image across that surface instead:
+//! a pair at r = 2d (d the distance to the surface) with the same dP_DS and hold, along the wall's
+//! normal. The image moves with the particle, so it is an equal partner (share 1/2): the pair is
+//! restored to l_DS when the particle is l_DS/2 from the surface. The wall particles' lattice leaves holes: in 3D a point of the
+//! surface midway between four first-layer particles is 0.87 l0 from each, past l_DS = 0.8 l0, so a
+//! particle can cross the surface there before any wall particle repels it. The mirror has no holes.
+//!
 //! dP_DS,ij is symmetric and e_ij antisymmetric, so between fluid particles the pair's momentum is
 //! conserved exactly. Every pair acts, approaching or not: it is a pressure that holds a minimum
 //! spacing, not an impulse; it vanishes for r >= l_DS. All updates are computed before any particle
 //! moves, so the outcome does not depend on the particle order or the partition.
 
-use crate::base::geometry::Vec3;
+use crate::base::geometry::{TankBox, Vec3};
 use crate::mps::operators::{clearly_beyond, kernel};
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
@@ -34,6 +42,45 @@ pub struct DsConstants {
     pub re: f64,
     pub d_over_n0: f64,
     pub dt: f64,
+    /// Wall and dummy neighbours take part (false with mirror walls).
+    pub wall_pairs: bool,
+}
+
+/// The velocity change of one pair at distance r along `rij` (from i to j), against a partner of
+/// mass share `share` (module doc), held so that it restores no more than its share of the gap.
+#[inline]
+fn ds_pair(rij: &Vec3, r: f64, share: f64, c: &DsConstants) -> Vec3 {
+    let gap = (c.l_ds - r) / c.dt;
+    // -dt/rho * (dP/r) e_ij W with dP = rho share gap^2.
+    let mut m = c.dt * share * gap * gap * kernel(r, c.re) / (r * r);
+    // Below about 0.28 l0 in 2D (0.12 l0 in 3D) W/r would move i by more than its share of the
+    // gap, and the pair past l_DS: the pair's change is held to the speed that restores l_DS.
+    if m * r * c.d_over_n0 > share * gap {
+        m = share * gap / (r * c.d_over_n0);
+    }
+    rij * m
+}
+
+/// The velocity change of fluid particle i at body-frame position `b` from its mirror images across
+/// the inner surfaces of `tank` closer than l_DS/2 (module doc), in the body frame; without the
+/// factor D/n0, as [`ds_velocity_change`] sums it.
+pub fn ds_mirror_change(b: &Vec3, tank: &TankBox, c: &DsConstants) -> Vec3 {
+    let mut du = Vec3::zeros();
+    let upper = [tank.length, tank.height, tank.breadth];
+    let axes = if tank.dim == 3 { 3 } else { 2 };
+    for a in 0..axes {
+        let has_upper = a != 1 || tank.lid;
+        for (d, inward) in [(b[a], 1.0), (upper[a] - b[a], -1.0)] {
+            if (inward < 0.0 && !has_upper) || d <= 0.0 || 2.0 * d >= c.l_ds {
+                continue;
+            }
+            let mut to_mirror = Vec3::zeros();
+            to_mirror[a] = -2.0 * d * inward;
+            // The image moves with the particle, as an equal partner: share 1/2.
+            du -= ds_pair(&to_mirror, 2.0 * d, 0.5, c);
+        }
+    }
+    du
 }
 
 /// The velocity change -dt/rho grad P_DS,i of fluid particle i from its candidate neighbours `js`
@@ -45,16 +92,14 @@ pub fn ds_velocity_change(
     js: &[u32],
     c: &DsConstants,
 ) -> Vec3 {
-    let DsConstants {
-        l_ds,
-        re,
-        d_over_n0,
-        dt,
-    } = *c;
+    let l_ds = c.l_ds;
     let pi = pos[i];
     let mut du = Vec3::zeros();
     for &j in js {
         let j = j as usize;
+        if !c.wall_pairs && kind[j] != Kind::Fluid {
+            continue;
+        }
         let rij = pos[j] - pi;
         let r2 = rij.norm_squared();
         if clearly_beyond(r2, l_ds) {
@@ -65,17 +110,9 @@ pub fn ds_velocity_change(
             continue;
         }
         let share = if kind[j] == Kind::Fluid { 0.5 } else { 1.0 };
-        let gap = (l_ds - r) / dt;
-        // -dt/rho * (dP/r) e_ij W with dP = rho share gap^2.
-        let mut m = dt * share * gap * gap * kernel(r, re) / (r * r);
-        // Below about 0.28 l0 in 2D (0.12 l0 in 3D) W/r would move i by more than its share of the
-        // gap, and the pair past l_DS: the pair's change is held to the speed that restores l_DS.
-        if m * r * d_over_n0 > share * gap {
-            m = share * gap / (r * d_over_n0);
-        }
-        du -= rij * m;
+        du -= ds_pair(&rij, r, share, c);
     }
-    du * d_over_n0
+    du * c.d_over_n0
 }
 
 impl Fluid<'_> {
@@ -99,21 +136,27 @@ impl Fluid<'_> {
             self.check_lists(domain, &pose, report);
         }
         let t_ops = Timed::start(&self.stages, |s| s.operators);
+        let mirror = self.params.ds_mirror_walls;
         let c = DsConstants {
             l_ds,
             re: self.nd.re,
             d_over_n0: self.params.dim as f64 / self.nd.n0,
             dt,
+            wall_pairs: !mirror,
         };
-        let (pos, kind) = (&self.p.pos, &self.p.kind);
+        let (pos, kind, tank) = (&self.p.pos, &self.p.kind, &self.tank);
+        let pose = self.pose.filter(|_| mirror);
         let du: Vec<Vec3> = (0..n_owned)
             .map(|i| {
-                if kind[i] == Kind::Fluid {
-                    let js = self.nbrs.of(i);
-                    ds_velocity_change(pos, kind, i, js, &c)
-                } else {
-                    Vec3::zeros()
+                if kind[i] != Kind::Fluid {
+                    return Vec3::zeros();
                 }
+                let mut du = ds_velocity_change(pos, kind, i, self.nbrs.of(i), &c);
+                if let Some(pose) = &pose {
+                    let body = ds_mirror_change(&pose.to_body(&pos[i]), tank, &c);
+                    du += pose.vector_to_world(&body) * c.d_over_n0;
+                }
+                du
             })
             .collect();
         for (i, d) in du.into_iter().enumerate() {
@@ -147,6 +190,7 @@ mod tests {
             re: 3.1 * l0,
             d_over_n0: 2.0 / 13.5132,
             dt,
+            wall_pairs: true,
         };
         let du0 = ds_velocity_change(&pos, &kind, 0, &[1], &c);
         let du1 = ds_velocity_change(&pos, &kind, 1, &[0], &c);
@@ -157,6 +201,49 @@ mod tests {
         let wall = vec![Kind::Fluid, Kind::Wall, Kind::Fluid, Kind::Fluid];
         let du_wall = ds_velocity_change(&pos, &wall, 0, &[1], &c);
         assert!((du_wall - du0 * 2.0).norm() < 1e-12 * du0.norm());
+    }
+
+    /// In 3D a fluid particle 0.1 l0 inside the bottom, above the hole between four first-layer wall
+    /// particles, is 0.93 l0 from each: the wall particles do not hold it, the mirror does, and no
+    /// further than l_DS/2 from the surface in one step.
+    #[test]
+    fn the_mirror_holds_a_particle_off_a_hole_of_the_wall_lattice() {
+        let (l0, dt) = (0.004, 1e-3);
+        let tank = TankBox {
+            length: 0.2,
+            height: 0.2,
+            breadth: 0.1,
+            dim: 3,
+            lid: true,
+        };
+        let (x0, z0) = (0.1, 0.05);
+        let mut pos = vec![Vec3::new(x0, 0.1 * l0, z0)];
+        for (dx, dz) in [(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)] {
+            pos.push(Vec3::new(x0 + dx * l0, -0.5 * l0, z0 + dz * l0));
+        }
+        let kind = vec![Kind::Fluid, Kind::Wall, Kind::Wall, Kind::Wall, Kind::Wall];
+        let mut c = DsConstants {
+            l_ds: 0.8 * l0,
+            re: 3.1 * l0,
+            d_over_n0: 3.0 / 120.0,
+            dt,
+            wall_pairs: true,
+        };
+        let js = [1, 2, 3, 4];
+        assert_eq!(ds_velocity_change(&pos, &kind, 0, &js, &c), Vec3::zeros());
+        c.wall_pairs = false;
+        let du = ds_velocity_change(&pos, &kind, 0, &js, &c)
+            + ds_mirror_change(&pos[0], &tank, &c) * c.d_over_n0;
+        assert!(du.x == 0.0 && du.z == 0.0 && du.y > 0.0, "{du:?}");
+        let y = pos[0].y + du.y * dt;
+        assert!(
+            y > 0.1 * l0 && y <= 0.4 * l0 * (1.0 + 1e-12),
+            "to {} l0",
+            y / l0
+        );
+        // At the lattice's resting distance, l0/2, the mirror is at l0: past l_DS, no change.
+        let rest = Vec3::new(x0, 0.5 * l0, z0);
+        assert_eq!(ds_mirror_change(&rest, &tank, &c), Vec3::zeros());
     }
 
     /// Two fluid particles 0.1 l0 apart are moved apart by at most the gap to l_DS in one step, at any
@@ -172,6 +259,7 @@ mod tests {
                 re: 3.1 * l0,
                 d_over_n0: 2.0 / 13.5132,
                 dt,
+                wall_pairs: true,
             };
             let pos = vec![Vec3::zeros(), Vec3::new(0.1 * l0, 0.0, 0.0)];
             let du: Vec<Vec3> = (0..2)
@@ -206,6 +294,7 @@ mod tests {
             re: 3.1 * l0,
             d_over_n0: 2.0 / 13.5132,
             dt,
+            wall_pairs: true,
         };
         let kind = vec![Kind::Fluid; 2];
         let mut pos = vec![Vec3::zeros(), Vec3::new(0.8 * l0, 0.0, 0.0)];

@@ -10,8 +10,8 @@
 
 use crate::base::geometry::{Pose, TankBox, Vec3};
 use crate::config::case::{
-    Case, CollisionModel, GradientModel, PpeWalls, ShiftingModel, SideWalls, SurfacePressure,
-    WallFrame, WallPressure,
+    Case, CollisionModel, DsWalls, GradientModel, PpeWalls, ShiftingModel, SideWalls,
+    SurfacePressure, WallFrame, WallPressure,
 };
 use crate::mps::diagnostics::Local;
 use crate::mps::fault::{self, Injection};
@@ -67,6 +67,8 @@ pub struct FluidParams {
     pub lind_shift: Option<LindShift>,
     /// l_DS of the dynamic stabilisation, m, in place of the collisions (None: collisions).
     pub ds_distance: Option<f64>,
+    /// The dynamic stabilisation acts at the walls through mirror images, not wall particles.
+    pub ds_mirror_walls: bool,
     /// Surface particles take P = -rho (l0/2) g . n instead of 0.
     pub surface_half_spacing: bool,
     /// The shear of the front and back walls a 2D run leaves out (None: off).
@@ -123,6 +125,7 @@ impl FluidParams {
             }),
             ds_distance: (n.collision_model == CollisionModel::DynamicStabilization)
                 .then_some(n.ds_alpha * l0),
+            ds_mirror_walls: n.ds_walls == DsWalls::Mirror,
             side_walls: side_walls(case),
             surface_half_spacing: n.surface_pressure == SurfacePressure::HalfSpacing,
         }

@@ -212,6 +212,39 @@ fn check_one_retry(out: &Path, spec: &str) {
     );
 }
 
+/// One fluid particle moved just across the bottom on rank 1, once, at its own slow speed (no Courant
+/// violation). With the wall particles in the dynamic stabilisation the guard mirrors it back and the
+/// step stands; with mirror walls the crossing rejects the step, which is taken again with half the dt
+/// and meets no crossing: one rejected try and no guard activation.
+#[test]
+fn a_wall_crossing_is_retried_with_mirror_walls() {
+    let spec = format!("cross@step={STEP},rank=1");
+    let ds = ["--set", "numerics.collision_model=dynamic_stabilization"];
+    let guard_sum = |out: &Path| {
+        let s = mps_petsc::post::analysis::Series::read_csv(&out.join("series.csv")).unwrap();
+        let g = s.column("n_wall_guard").unwrap().iter().sum::<f64>();
+        let r = s.column("rejected_steps").unwrap().iter().sum::<f64>();
+        (g, r)
+    };
+    let mut args = ds.to_vec();
+    args.extend(["--set", "numerics.ds_walls=particles"]);
+    let (out, ok, t) = run_cfl_with(&spec, "fault_cross_particles", &args);
+    assert!(ok, "{spec}: the run failed\n{t}");
+    let (guarded, rejected) = guard_sum(&out);
+    assert!(
+        guarded >= 1.0 && rejected == 0.0,
+        "particles: guard {guarded}, rejected {rejected}"
+    );
+
+    let mut args = ds.to_vec();
+    args.extend(["--set", "numerics.ds_walls=mirror"]);
+    let (out, ok, t) = run_cfl_with(&spec, "fault_cross_mirror", &args);
+    assert!(ok, "{spec}: the retried run failed\n{t}");
+    check_one_retry(&out, &spec);
+    let (guarded, _) = guard_sum(&out);
+    assert_eq!(guarded, 0.0, "mirror: the guard acted");
+}
+
 /// With the CFL policy, a step in which a particle moves more than half a spacing (here one particle
 /// kicked to 1e3 m/s on rank 1, once) is taken again from the state before it with half the dt: the run
 /// completes, the series counts one rejected try at that step, and that step's dt is at most half the

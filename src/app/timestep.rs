@@ -87,8 +87,9 @@ pub(super) struct LastGood {
 
 impl<'a> Run<'a> {
     /// One step. With the CFL policy a step in which a particle moved more than MAX_COURANT spacings
-    /// (a sudden acceleration the last step's speeds could not foresee) is taken again from the state
-    /// before it with half the dt, up to `numerics.max_retries` times; each retry is counted in the
+    /// (a sudden acceleration the last step's speeds could not foresee), or with mirror walls one in
+    /// which a fluid particle crossed a wall, is taken again from the state before it with half the
+    /// dt, up to `numerics.max_retries` times (the last try's crossings are mirrored by the guard); each retry is counted in the
     /// series (`rejected_steps`). Any other failure, or the last retry's, stops the run. Collective.
     pub(super) fn step_with_retries(&mut self) -> Result<(f64, Pose, StepReport, f64), SimError> {
         let mut cap = f64::INFINITY;
@@ -96,6 +97,11 @@ impl<'a> Run<'a> {
         self.retries_this_step = 0;
         loop {
             let dt = self.next_dt(cap)?;
+            let retry_left = self.case.numerics.dt_policy == DtPolicy::Cfl
+                && tries < self.case.numerics.max_retries;
+            if let Some(f) = self.fluid.as_mut() {
+                f.reject_crossings = retry_left && f.params.ds_mirror_walls;
+            }
             let (pose_old, pose_new) = self.advance_pose(dt);
             match self.fluid_step(dt, &pose_old, &pose_new) {
                 Ok((report, front)) => return Ok((dt, pose_new, report, front)),

@@ -7,7 +7,8 @@
 //! cleaned up without a hang. KIND is one of `nan` (a NaN velocity), `escape` (a particle moved out of the
 //! tank), `collapse` (a number-density collapse), `ppe` (a NaN in the PPE right-hand side, so the solve
 //! diverges) and `dt` (a 1e6 m/s particle, so the CFL step collapses; needs `dt_policy = "cfl"`), `kick` (a 1e3 m/s
-//! particle, once) and `throw` (the same, 1.5 m below the tank, past what the wall guard mirrors back, once). The
+//! particle, once), `throw` (the same, 1.5 m below the tank, past what the wall guard mirrors back, once) and
+//! `cross` (a particle moved 0.6 l0 down, just across the bottom at its own speed, once). The
 //! variable is read once when a run starts; it is not meant for production runs.
 
 use crate::base::geometry::Vec3;
@@ -90,6 +91,10 @@ pub enum FaultKind {
     /// A kick that also puts the particle past the bottom wall, once: one step's pressure throwing a
     /// particle through a wall, which a retried, shorter step no longer meets.
     Throw,
+    /// One fluid particle moved 0.6 l0 down, just across the bottom wall at its own slow speed, once:
+    /// a wall crossing that the wall guard mirrors back, or, with mirror walls, a retried step no
+    /// longer meets.
+    Cross,
 }
 
 /// A parsed `MPS_INJECT_FAULT`.
@@ -105,7 +110,7 @@ impl Injection {
     /// Parses `KIND@step=N[,rank=R]`.
     pub fn parse(s: &str) -> Result<Injection, String> {
         let bad = |why: &str| {
-            format!("{INJECT_ENV}={s:?}: {why} (expected KIND@step=N[,rank=R], KIND one of nan, escape, collapse, ppe, dt, kick, throw)")
+            format!("{INJECT_ENV}={s:?}: {why} (expected KIND@step=N[,rank=R], KIND one of nan, escape, collapse, ppe, dt, kick, throw, cross)")
         };
         let (kind, rest) = s.split_once('@').ok_or_else(|| bad("no '@'"))?;
         let kind = match kind.trim() {
@@ -116,6 +121,7 @@ impl Injection {
             "dt" => FaultKind::Dt,
             "kick" => FaultKind::Kick,
             "throw" => FaultKind::Throw,
+            "cross" => FaultKind::Cross,
             _ => return Err(bad("unknown kind")),
         };
         let (mut step, mut rank) = (None, None);
@@ -193,6 +199,7 @@ impl Injection {
         &self,
         step: u64,
         rank: usize,
+        l0: f64,
         kind: &[Kind],
         pos: &mut [Vec3],
         vel: &mut [Vec3],
@@ -212,6 +219,9 @@ impl Injection {
         if self.due(FaultKind::Throw, step, rank) {
             vel[i].y = -1e3;
             pos[i].y -= 1.5;
+        }
+        if self.due(FaultKind::Cross, step, rank) {
+            pos[i].y -= 0.6 * l0;
         }
     }
 }
@@ -239,8 +249,13 @@ impl Fluid<'_> {
     pub(super) fn hook_after_collisions(&mut self, step: u64, rank: usize) {
         if let Some(inj) = self.inject {
             let kind = &self.p.kind[..self.p.n_owned];
-            inj.plant_bad_particle(step, rank, kind, &mut self.p.pos, &mut self.p.vel);
-            if matches!(inj.kind, FaultKind::Kick | FaultKind::Throw) && inj.step == step {
+            let l0 = self.params.l0;
+            inj.plant_bad_particle(step, rank, l0, kind, &mut self.p.pos, &mut self.p.vel);
+            let once = matches!(
+                inj.kind,
+                FaultKind::Kick | FaultKind::Throw | FaultKind::Cross
+            );
+            if once && inj.step == step {
                 // Once: the retried step must not meet it again.
                 self.inject = None;
             }

@@ -108,6 +108,27 @@ impl Fluid<'_> {
         guarded
     }
 
+    /// With [`Fluid::reject_crossings`], a step in which the guard mirrored a fluid particle back
+    /// across a wall (`guarded` of them here) is [`StepError::TooFast`]: with mirror walls nothing
+    /// but a step too long for the particle's approach lets it cross, and a shorter one may not.
+    /// Collective.
+    pub(super) fn reject_crossing(
+        &self,
+        domain: &Domain,
+        guarded: u64,
+        dt: f64,
+    ) -> Result<(), StepError> {
+        if !self.reject_crossings {
+            return Ok(());
+        }
+        let crossed = (guarded > 0)
+            .then(|| format!("{guarded} fluid particle(s) crossed a wall in a step of {dt:.3e} s"));
+        match fault::agree_message(domain, crossed) {
+            Some((rank, message)) => Err(StepError::TooFast { rank, message }),
+            None => Ok(()),
+        }
+    }
+
     /// The checks of every owned fluid particle ([`Fluid::check_particle`]). Errors are agreed
     /// collectively, so no rank is left waiting in a collective; the first failing rank's diagnostic goes
     /// to every rank. A Courant violation is tested first and is [`StepError::TooFast`]: the step, not

@@ -319,6 +319,10 @@ pub struct Fluid<'p> {
     pub(super) count0: usize,
     /// Test-only fault injection (crate::mps::fault).
     pub inject: Option<Injection>,
+    /// A fluid particle across a wall rejects the step (the driver retries it shorter) instead of
+    /// being mirrored back by the guard: set by the driver for each try that may still be retried,
+    /// with mirror walls (docs/stability.md section 11).
+    pub reject_crossings: bool,
     pub(super) stages: Option<Stages>,
     /// The tank's pose at r* of the current step (the mirror points of the walls).
     pub(super) pose: Option<Pose>,
@@ -371,6 +375,7 @@ impl<'p> Fluid<'p> {
             halo_width,
             count0,
             inject: None,
+            reject_crossings: false,
             stages: None,
             pose: None,
             roll_accel: 0.0,
@@ -565,6 +570,7 @@ impl<'p> Fluid<'p> {
         }
         self.hook_after_collisions(step, rank);
         let guarded = self.wall_guard(pose_new);
+        self.reject_crossing(domain, guarded, dt)?;
         self.check_particles(domain, pose_new, dt, step, time)?;
         let local = Local {
             l_start,

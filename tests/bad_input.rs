@@ -138,6 +138,12 @@ fn table(dir: &Path) -> Vec<Bad> {
         ),
         set("zero dt", "numerics.dt=0.0", "numerics.dt", "positive"),
         set(
+            "mirror walls without the dynamic stabilisation",
+            "numerics.ds_walls=mirror",
+            "numerics.ds_walls",
+            "collision_model = \"dynamic_stabilization\"",
+        ),
+        set(
             "negative dt",
             "numerics.dt=-2e-4",
             "numerics.dt",

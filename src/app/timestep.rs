@@ -89,8 +89,8 @@ impl<'a> Run<'a> {
     /// One step. With the CFL policy a step in which a particle moved more than MAX_COURANT spacings
     /// (a sudden acceleration the last step's speeds could not foresee), or with mirror walls one in
     /// which a fluid particle crossed a wall, is taken again from the state before it with half the
-    /// dt, up to `numerics.max_retries` times (the last try's crossings are mirrored by the guard); each retry is counted in the
-    /// series (`rejected_steps`). Any other failure, or the last retry's, stops the run. Collective.
+    /// dt, up to `numerics.max_retries` times (the last try's crossings are mirrored by the guard);
+    /// each retry is counted in the series (`rejected_steps`). Any other failure, or the last retry's, stops the run. Collective.
     pub(super) fn step_with_retries(&mut self) -> Result<(f64, Pose, StepReport, f64), SimError> {
         let mut cap = f64::INFINITY;
         let mut tries = 0;

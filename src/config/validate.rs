@@ -3,7 +3,10 @@
 //! data files), then the domain and probe sections, and last the memory the particles would need. The
 //! first violation is returned, naming the file and the key.
 
-use super::case::{Case, CaseError, DtPolicy, MotionMode, SideWalls, SignalSpec, SNAPSHOT_FIELDS};
+use super::case::{
+    Case, CaseError, CollisionModel, DsWalls, DtPolicy, MotionMode, SideWalls, SignalSpec,
+    SNAPSHOT_FIELDS,
+};
 
 impl Case {
     /// Physical and consistency checks; the first violation is returned.
@@ -122,6 +125,14 @@ impl Case {
             return Err(self.bad(
                 "numerics.collision_distance",
                 format!("must be in [0, 1) l0, got {}", n.collision_distance),
+            ));
+        }
+        if n.ds_walls == DsWalls::Mirror
+            && n.collision_model != CollisionModel::DynamicStabilization
+        {
+            return Err(self.bad(
+                "numerics.ds_walls",
+                "\"mirror\" is a form of the dynamic stabilisation: it needs numerics.collision_model = \"dynamic_stabilization\"",
             ));
         }
         for (key, len) in [("tank.length", t.length), ("tank.height", t.height)] {

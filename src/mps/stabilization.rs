@@ -18,9 +18,10 @@
 //! closer than l_DS/2 to an inner wall surface meets its own mirror image across that surface instead:
 //! a pair at r = 2d (d the distance to the surface) with the same dP_DS and hold, along the wall's
 //! normal. The image moves with the particle, so it is an equal partner (share 1/2): the pair is
-//! restored to l_DS when the particle is l_DS/2 from the surface. The wall particles' lattice leaves holes: in 3D a point of the
-//! surface midway between four first-layer particles is 0.87 l0 from each, past l_DS = 0.8 l0, so a
-//! particle can cross the surface there before any wall particle repels it. The mirror has no holes.
+//! restored to l_DS when the particle is l_DS/2 from the surface. The wall particles' lattice leaves
+//! holes: in 3D a point of the surface midway between four first-layer particles is 0.87 l0 from
+//! each, past l_DS = 0.8 l0, so a particle can cross the surface there before any wall particle
+//! repels it. The mirror has no holes.
 //!
 //! dP_DS,ij is symmetric and e_ij antisymmetric, so between fluid particles the pair's momentum is
 //! conserved exactly. Every pair acts, approaching or not: it is a pressure that holds a minimum

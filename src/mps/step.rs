@@ -125,7 +125,8 @@ impl FluidParams {
             }),
             ds_distance: (n.collision_model == CollisionModel::DynamicStabilization)
                 .then_some(n.ds_alpha * l0),
-            ds_mirror_walls: n.ds_walls == DsWalls::Mirror,
+            ds_mirror_walls: n.collision_model == CollisionModel::DynamicStabilization
+                && n.ds_walls == DsWalls::Mirror,
             side_walls: side_walls(case),
             surface_half_spacing: n.surface_pressure == SurfacePressure::HalfSpacing,
         }

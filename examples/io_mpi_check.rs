@@ -62,6 +62,7 @@ impl Block {
             kind: &self.kind,
             free_surface: &self.free_surface,
             id: &self.id,
+            eddy_viscosity: None,
         }
     }
 }
@@ -177,12 +178,14 @@ fn run(comm: &SimpleCommunicator, dir: &Path) -> Result<(), String> {
                 time_s: 0.125,
                 n_particles: counts_a.iter().sum::<usize>() as u64,
                 dim: 2,
+                eddy_viscosity: false,
             },
             XdmfEntry {
                 file_name: "snap_b.h5".into(),
                 time_s: 0.25,
                 n_particles: counts_b.iter().sum::<usize>() as u64,
                 dim: 3,
+                eddy_viscosity: false,
             },
         ];
         write_xdmf(dir, &entries).map_err(|e| e.to_string())?;

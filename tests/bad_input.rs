@@ -201,6 +201,24 @@ fn table(dir: &Path) -> Vec<Bad> {
             "must be > 0",
         ),
         set(
+            "Smagorinsky constant without the SPS model",
+            "fluid.sps_cs=0.1",
+            "fluid.sps_cs",
+            "fluid.turbulence is \"none\"",
+        ),
+        Bad {
+            what: "Smagorinsky constant out of range",
+            args: s(&[
+                "check",
+                BASE,
+                "--set",
+                "fluid.turbulence=\"sps\"",
+                "--set",
+                "fluid.sps_cs=1.5",
+            ]),
+            words: s(&[BASE, "fluid.sps_cs", "must lie in [0, 1]"]),
+        },
+        set(
             "dimension 4",
             "numerics.dimension=4",
             "numerics.dimension",

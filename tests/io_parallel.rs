@@ -120,6 +120,7 @@ fn view(o: &Owned, dim: usize) -> SnapshotData<'_> {
         kind: &o.kind,
         free_surface: &o.free_surface,
         id: &o.id,
+        eddy_viscosity: None,
     }
 }
 
@@ -154,7 +155,19 @@ fn snapshot_single_rank() {
             1
         );
         assert_eq!(file.dataset("position").unwrap().shape(), vec![7, dim]);
+        assert_eq!(s.eddy_viscosity, None, "no model, no eddy-viscosity dataset");
     }
+
+    // The SPS eddy viscosity is an optional dataset: written when given, read back to the bit.
+    let o = owned(3, 7);
+    let nu_t: Vec<f64> = (0..7).map(|i| 1e-6 * (i as f64 + 0.5)).collect();
+    let path = dir.join("snap_sps.h5");
+    let data = SnapshotData {
+        eddy_viscosity: Some(&nu_t),
+        ..view(&o, 3)
+    };
+    write_snapshot(&world, &path, &data).unwrap();
+    assert_eq!(read_snapshot(&path).unwrap().eddy_viscosity, Some(nu_t));
 
     // Zero particles is a valid snapshot.
     let empty = owned(2, 0);

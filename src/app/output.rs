@@ -247,6 +247,12 @@ pub(super) fn write_snapshot(
         .map(|&i| f.surface.get(i).copied().unwrap_or(false) as u8)
         .collect();
     let id: Vec<u64> = sel.iter().map(|&i| p.id[i]).collect();
+    let sps = f.params.sps_cs.is_some();
+    let nu_t: Vec<f64> = if sps {
+        sel.iter().map(|&i| get(&f.nu_t, i)).collect()
+    } else {
+        Vec::new()
+    };
     let path = io::snapshot::snapshot_path(dir, index);
     io::write_snapshot(
         domain.comm(),
@@ -262,6 +268,7 @@ pub(super) fn write_snapshot(
             kind: &kind,
             free_surface: &fs,
             id: &id,
+            eddy_viscosity: sps.then_some(nu_t.as_slice()),
         },
     )?;
     let total = domain.sum_u64(sel.len() as u64);
@@ -270,6 +277,7 @@ pub(super) fn write_snapshot(
         time_s: t,
         n_particles: total,
         dim,
+        eddy_viscosity: sps,
     });
     // Rewritten (atomically) after every snapshot, so an interrupted run still has a valid index of its
     // complete snapshots, marked incomplete until the run is done.

@@ -7,7 +7,8 @@
 use super::schemes::{default_gradient, default_guess, default_wall_pressure};
 pub use super::schemes::{
     CollisionModel, DsWalls, DtPolicy, GradientModel, InitialGuess, InitialPressure, ListRebuild,
-    PpeWalls, ShiftingModel, SideWalls, SurfacePressure, WallFrame, WallPressure,
+    PpeWalls, ShiftingModel, SideWalls, SurfacePressure, Turbulence, WallFrame, WallPressure,
+    SPS_CS_GOTOH,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -166,6 +167,12 @@ pub struct FluidSpec {
     /// The pressure a fresh run starts from.
     #[serde(default)]
     pub initial_pressure: InitialPressure,
+    /// The turbulence model: none, or the SPS eddy viscosity.
+    #[serde(default)]
+    pub turbulence: Turbulence,
+    /// Smagorinsky constant Cs of `turbulence = "sps"` (Gotoh et al. 2001 use 0.1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sps_cs: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -1,6 +1,6 @@
 //! The numerics option enums of a case: the scheme each choice key selects (pressure gradient,
 //! surface and wall pressure, wall frame, particle shifting, close-pair repulsion, neighbour-list
-//! rebuilds, initial pressure, 2D side walls, time-step policy, PPE initial guess), with their TOML
+//! rebuilds, initial pressure, 2D side walls, turbulence model, time-step policy, PPE initial guess), with their TOML
 //! names (snake_case) and defaults. `config::case` re-exports them and its schema uses them.
 
 use serde::{Deserialize, Serialize};
@@ -61,6 +61,20 @@ impl SideWalls {
         }
     }
 }
+
+/// The turbulence model of the fluid (crate::mps::turbulence).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Turbulence {
+    /// Molecular viscosity only.
+    #[default]
+    None,
+    /// The sub-particle-scale eddy viscosity nu_t = (Cs l0)^2 |S| (Gotoh, Shibahara & Sakai 2001).
+    Sps,
+}
+
+/// The Smagorinsky constant of Gotoh, Shibahara & Sakai (2001), `fluid.sps_cs` when unset.
+pub const SPS_CS_GOTOH: f64 = 0.1;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -5,7 +5,7 @@
 
 use super::case::{
     Case, CaseError, CollisionModel, DsWalls, DtPolicy, MotionMode, SideWalls, SignalSpec,
-    SNAPSHOT_FIELDS,
+    Turbulence, SNAPSHOT_FIELDS,
 };
 
 impl Case {
@@ -214,6 +214,17 @@ impl Case {
                     n.dimension
                 ),
             ));
+        }
+        if let Some(cs) = f.sps_cs {
+            if f.turbulence != Turbulence::Sps {
+                return Err(self.bad("fluid.sps_cs", "is set but fluid.turbulence is \"none\""));
+            }
+            if !(cs.is_finite() && (0.0..=1.0).contains(&cs)) {
+                return Err(self.bad(
+                    "fluid.sps_cs",
+                    format!("must lie in [0, 1] (Smagorinsky values are 0.1-0.2), got {cs}"),
+                ));
+            }
         }
         if let Some(w) = f.side_wall_omega {
             if f.side_walls == SideWalls::None {

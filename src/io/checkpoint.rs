@@ -573,6 +573,7 @@ fn read_local(domain: &Domain, path: &Path, case: &Case) -> Result<Restored, Che
                 time_s: t,
                 n_particles: n,
                 dim,
+                eddy_viscosity: case.fluid.turbulence == crate::config::case::Turbulence::Sps,
             })
             .collect()
     } else {

@@ -40,6 +40,9 @@ pub const DATASETS: [&str; 7] = [
     "id",
 ];
 
+/// The optional dataset of the SPS eddy viscosity.
+pub const EDDY_VISCOSITY: &str = "eddy_viscosity";
+
 /// The local part of one snapshot, borrowed from the solver's arrays.
 #[derive(Debug, Clone, Copy)]
 pub struct SnapshotData<'a> {
@@ -55,6 +58,8 @@ pub struct SnapshotData<'a> {
     pub kind: &'a [u8],
     pub free_surface: &'a [u8],
     pub id: &'a [u64],
+    /// The SPS eddy viscosity, m^2/s, written as `/eddy_viscosity` when the model is on.
+    pub eddy_viscosity: Option<&'a [f64]>,
 }
 
 /// A whole snapshot read back into memory (serial; for tests and analysis).
@@ -71,6 +76,7 @@ pub struct SnapshotOwned {
     pub kind: Vec<u8>,
     pub free_surface: Vec<u8>,
     pub id: Vec<u64>,
+    pub eddy_viscosity: Option<Vec<f64>>,
 }
 
 impl SnapshotData<'_> {
@@ -97,6 +103,11 @@ impl SnapshotData<'_> {
             ("kind", self.kind.len(), n),
             ("free_surface", self.free_surface.len(), n),
             ("id", self.id.len(), n),
+            (
+                "eddy_viscosity",
+                self.eddy_viscosity.map_or(n, <[f64]>::len),
+                n,
+            ),
         ];
         for (name, got, want) in lens {
             if got != want {
@@ -288,7 +299,7 @@ fn create_datasets(
     let err = h5_err(tmp);
     let build = || -> hdf5::Result<Vec<hdf5::Dataset>> {
         let dim = data.dim;
-        let sets = vec![
+        let mut sets = vec![
             file.new_dataset::<f64>()
                 .shape([total, dim])
                 .create(DATASETS[0])?,
@@ -312,6 +323,13 @@ fn create_datasets(
                 .shape([total])
                 .create(DATASETS[6])?,
         ];
+        if data.eddy_viscosity.is_some() {
+            sets.push(
+                file.new_dataset::<f64>()
+                    .shape([total])
+                    .create(EDDY_VISCOSITY)?,
+            );
+        }
         file.new_attr::<f64>()
             .create("time")?
             .write_scalar(&data.time_s)?;
@@ -345,7 +363,11 @@ fn write_local(
         write_column(&sets[4], data.kind, rows.clone())?;
         write_column(&sets[5], data.free_surface, rows.clone())?;
         let id: Vec<i64> = data.id.iter().map(|&v| v as i64).collect();
-        write_column(&sets[6], &id, rows.clone())
+        write_column(&sets[6], &id, rows.clone())?;
+        match data.eddy_viscosity {
+            Some(nu_t) => write_column(&sets[7], nu_t, rows.clone()),
+            None => Ok(()),
+        }
     };
     write().map_err(h5_err(tmp))
 }
@@ -443,6 +465,10 @@ pub fn read_snapshot(path: &Path) -> Result<SnapshotOwned> {
         number_density: raw_f64(read("number_density", vec![n])?)?,
         kind: raw_u8(read("kind", vec![n])?)?,
         free_surface: raw_u8(read("free_surface", vec![n])?)?,
+        eddy_viscosity: match file.dataset(EDDY_VISCOSITY) {
+            Ok(_) => Some(raw_f64(read(EDDY_VISCOSITY, vec![n])?)?),
+            Err(_) => None,
+        },
         id: read("id", vec![n])?
             .read_raw::<i64>()
             .map_err(err())?

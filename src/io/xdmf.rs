@@ -17,6 +17,8 @@ pub struct XdmfEntry {
     pub time_s: f64,
     pub n_particles: u64,
     pub dim: usize,
+    /// The snapshot holds the SPS eddy viscosity (`fluid.turbulence = "sps"`).
+    pub eddy_viscosity: bool,
 }
 
 /// Escapes the characters that are special in XML text and attributes.
@@ -102,7 +104,10 @@ pub fn xdmf_text_status(path: &Path, entries: &[XdmfEntry], complete: bool) -> R
             "          <DataItem Dimensions=\"{n} {d}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{file}:/position</DataItem>"
         );
         s.push_str("        </Geometry>\n");
-        for (name, kind, number, precision, vector) in ATTRIBUTES {
+        let eddy = e
+            .eddy_viscosity
+            .then_some(("eddy_viscosity", "Scalar", "Float", 8, false));
+        for (name, kind, number, precision, vector) in ATTRIBUTES.into_iter().chain(eddy) {
             let dims = if vector {
                 format!("{n} {d}")
             } else {

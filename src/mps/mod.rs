@@ -12,6 +12,7 @@
 //! - `shifting.rs`: particle shifting with the free-surface treatment (Lind et al. 2012), after the
 //!   corrector.
 //! - `stabilization.rs`: dynamic stabilisation (Tsuruta et al. 2013), in place of the collisions.
+//! - `turbulence.rs`: the sub-particle-scale eddy viscosity (Gotoh et al. 2001) of the predictor.
 //! - `guards.rs`: collisions, the wall no-penetration guard, the per-particle failure checks.
 //! - `diagnostics.rs`: the global reductions of the step's report.
 //! - `operators.rs`: the kernel, the lattice constants, the gradient, Laplacian and divergence.
@@ -32,4 +33,5 @@ pub mod shifting;
 pub mod stabilization;
 pub mod step;
 pub mod surface;
+pub mod turbulence;
 pub mod verlet;

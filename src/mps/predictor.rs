@@ -1,9 +1,11 @@
 //! The predictor of docs/method.md ("Step"), the explicit half of the step:
-//! u* = u^n + dt (nu <lap u^n> + g), then r* = r^n + dt u*, with the walls moved rigidly to the new pose.
+//! u* = u^n + dt (nu <lap u^n> + g) (with the SPS model, the pairwise eddy viscosity of
+//! crate::mps::turbulence in place of nu), then r* = r^n + dt u*, with the walls moved rigidly to the new pose.
 
 use crate::base::geometry::{Pose, Vec3};
 use crate::mps::operators::{laplacian_sum, NearPairs};
 use crate::mps::step::{Fluid, StepError, StepReport};
+use crate::mps::turbulence::eddy_laplacian_sum;
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
 use crate::solver::stages::Timed;
@@ -40,8 +42,23 @@ impl Fluid<'_> {
                 continue;
             }
             let mut acc = gvec;
-            if prm.viscosity > 0.0 {
-                let (pos, vel) = (&self.p.pos, &self.p.vel);
+            let (pos, vel) = (&self.p.pos, &self.p.vel);
+            if prm.sps_cs.is_some() {
+                let (kind, nu_t) = (&self.p.kind, &self.nu_t);
+                let nbrs = self.nbrs.of(i);
+                let lu = eddy_laplacian_sum(
+                    pos,
+                    vel,
+                    kind,
+                    nu_t,
+                    prm.viscosity,
+                    i,
+                    nbrs,
+                    self.lap.re,
+                    &mut pairs,
+                );
+                acc += lu * lapf;
+            } else if prm.viscosity > 0.0 {
                 let lu = laplacian_sum(pos, vel, i, self.nbrs.of(i), self.lap.re, &mut pairs);
                 acc += lu * (prm.viscosity * lapf);
             }

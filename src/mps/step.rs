@@ -11,7 +11,7 @@
 use crate::base::geometry::{Pose, TankBox, Vec3};
 use crate::config::case::{
     Case, CollisionModel, DsWalls, GradientModel, PpeWalls, ShiftingModel, SideWalls,
-    SurfacePressure, WallFrame, WallPressure,
+    SurfacePressure, Turbulence, WallFrame, WallPressure, SPS_CS_GOTOH,
 };
 use crate::mps::diagnostics::Local;
 use crate::mps::fault::{self, Injection};
@@ -69,6 +69,8 @@ pub struct FluidParams {
     pub ds_distance: Option<f64>,
     /// The dynamic stabilisation acts at the walls through mirror images, not wall particles.
     pub ds_mirror_walls: bool,
+    /// Smagorinsky constant of the SPS eddy viscosity (crate::mps::turbulence), None when off.
+    pub sps_cs: Option<f64>,
     /// Surface particles take P = -rho (l0/2) g . n instead of 0.
     pub surface_half_spacing: bool,
     /// The shear of the front and back walls a 2D run leaves out (None: off).
@@ -127,6 +129,8 @@ impl FluidParams {
                 .then_some(n.ds_alpha * l0),
             ds_mirror_walls: n.collision_model == CollisionModel::DynamicStabilization
                 && n.ds_walls == DsWalls::Mirror,
+            sps_cs: (case.fluid.turbulence == Turbulence::Sps)
+                .then_some(case.fluid.sps_cs.unwrap_or(SPS_CS_GOTOH)),
             side_walls: side_walls(case),
             surface_half_spacing: n.surface_pressure == SurfacePressure::HalfSpacing,
         }
@@ -291,6 +295,8 @@ pub struct Fluid<'p> {
     pub(super) ppe_index: Vec<i32>,
     /// u*, the predictor's velocity.
     pub(super) ustar: Vec<Vec3>,
+    /// SPS eddy viscosity at r^n, m^2/s (owned and ghosts; zeros without the model).
+    pub nu_t: Vec<f64>,
     /// Velocities at the start of the step (for the acceleration bound of the CFL policy).
     pub(super) u_old: Vec<Vec3>,
     /// u^(n+1) from the pressure gradient, before collisions.
@@ -360,6 +366,7 @@ impl<'p> Fluid<'p> {
             dirichlet: Vec::new(),
             ppe_index: Vec::new(),
             ustar: Vec::new(),
+            nu_t: Vec::new(),
             u_old: Vec::new(),
             u_new: Vec::new(),
             u_collide: Vec::new(),
@@ -544,7 +551,8 @@ impl<'p> Fluid<'p> {
         // At r^n: ownership, ghosts, neighbour lists (kept from an earlier step while they still hold).
         self.lists_at_rn(domain, dt, pose_old, step, &mut report)?;
         let l_start = self.angular_momentum(pose_new);
-        // Predictor: u*, then r* (walls to the new pose).
+        // Predictor: the eddy viscosity, u*, then r* (walls to the new pose).
+        self.eddy_viscosity(domain)?;
         let q_side = self.predict(dt, pose_old, pose_new, &mut report);
         self.advance_to_rstar(domain, dt, pose_new, &mut report)?;
         // Number density and free surface at r*.

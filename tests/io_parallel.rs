@@ -155,7 +155,10 @@ fn snapshot_single_rank() {
             1
         );
         assert_eq!(file.dataset("position").unwrap().shape(), vec![7, dim]);
-        assert_eq!(s.eddy_viscosity, None, "no model, no eddy-viscosity dataset");
+        assert_eq!(
+            s.eddy_viscosity, None,
+            "no model, no eddy-viscosity dataset"
+        );
     }
 
     // The SPS eddy viscosity is an optional dataset: written when given, read back to the bit.

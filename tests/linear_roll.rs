@@ -73,30 +73,43 @@ fn phase_deg(c: [f64; 2]) -> f64 {
 
 #[test]
 fn small_forced_roll_moment_matches_linear_theory() {
-    let out = common::scratch("linear_roll");
+    forced_roll_against_theory("linear_roll", &[]);
+}
+
+/// The SPS eddy viscosity at the literature's Cs = 0.1 acts where the strain is high: on this gentle
+/// roll the forced harmonic must stay within the same bounds (docs/validation.md "Breaking-bore losses").
+#[test]
+fn small_forced_roll_with_the_sps_model_matches_linear_theory() {
+    forced_roll_against_theory("linear_roll_sps", &["--set", "fluid.turbulence=\"sps\""]);
+}
+
+/// Runs the ramped forced roll with `extra` arguments and asserts the bounds of the module doc.
+fn forced_roll_against_theory(name: &str, extra: &[&str]) {
+    let out = common::scratch(name);
     std::fs::create_dir_all(&out).unwrap();
     let table = out.join("roll.csv");
     write_roll_table(&table);
     let file = format!("motion.prescribed.file={}", table.display());
-    let o = common::run(
-        2,
-        &[
-            "run",
-            "cases/forced_roll_measured_2d.toml",
-            "-q",
-            "--out",
-            out.to_str().unwrap(),
-            "--set",
-            &file,
-            "--set",
-            "fluid.side_walls=\"none\"",
-            "--set",
-            "numerics.end_time=6.9",
-            "--set",
-            "output.snapshot_interval=0",
-        ],
-        1800,
-    );
+    let out_s = out.to_str().unwrap();
+    let args: Vec<&str> = [
+        "run",
+        "cases/forced_roll_measured_2d.toml",
+        "-q",
+        "--out",
+        out_s,
+        "--set",
+        &file,
+        "--set",
+        "fluid.side_walls=\"none\"",
+        "--set",
+        "numerics.end_time=6.9",
+        "--set",
+        "output.snapshot_interval=0",
+    ]
+    .into_iter()
+    .chain(extra.iter().copied())
+    .collect();
+    let o = common::run(2, &args, 1800);
     assert!(o.status.success(), "{}", common::text(&o));
     let s = Series::read_csv(&out.join("series.csv")).unwrap();
     let (t, q) = (s.column("t").unwrap(), s.column("q_fluid").unwrap());

@@ -82,6 +82,10 @@ fn invalid_cases_are_rejected_with_file_key_and_reason() {
             "output.fields=[\"pressure\", \"colour\"]",
             &["output.fields", "colour"],
         ),
+        (
+            "output.fields=[\"position\", \"velocity\"]",
+            &["output.fields", "a subset is not supported"],
+        ),
         ("output.series_every=0", &["output.series_every"]),
         ("solver.rtol=0.0", &["solver.rtol"]),
         ("solver.pc_type=\"hy pre\"", &["solver.pc_type"]),

@@ -156,17 +156,7 @@ fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 #[test]
 fn lists_are_rebuilt_once_a_particle_may_have_moved_half_the_skin() {
     let out = common::scratch("verlet_displacement");
-    let series = run(
-        0,
-        &out,
-        150,
-        &[
-            "--set",
-            "output.snapshot_interval=1e-4",
-            "--set",
-            "output.fields=[\"position\", \"velocity\", \"kind\", \"id\"]",
-        ],
-    );
+    let series = run(0, &out, 150, &["--set", "output.snapshot_interval=1e-4"]);
     let mut snaps: Vec<(f64, Fluid)> = std::fs::read_dir(&out)
         .unwrap()
         .filter_map(|e| {

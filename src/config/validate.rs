@@ -313,6 +313,19 @@ impl Case {
                 ));
             }
         }
+        // The writer and the XDMF index hold every field: a subset would be silently ignored.
+        if SNAPSHOT_FIELDS
+            .iter()
+            .any(|f| !o.fields.iter().any(|g| g == f))
+        {
+            return Err(self.bad(
+                "output.fields",
+                format!(
+                    "snapshots always hold every field ({}); a subset is not supported",
+                    SNAPSHOT_FIELDS.join(", ")
+                ),
+            ));
+        }
         nonneg("output.checkpoint_interval", o.checkpoint_interval)?;
         if o.series_every == 0 {
             return Err(self.bad("output.series_every", "must be at least 1"));

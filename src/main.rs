@@ -481,6 +481,14 @@ fn print_summary(c: &Case) -> anyhow::Result<()> {
             x1,
             c.fluid.gravity
         );
+        if c.fluid.turbulence == mps_petsc::config::case::Turbulence::Sps {
+            println!(
+                "  turbulence: SPS eddy viscosity, Cs = {}",
+                c.fluid
+                    .sps_cs
+                    .unwrap_or(mps_petsc::config::case::SPS_CS_GOTOH)
+            );
+        }
     } else {
         println!("  particles: none (empty tank: the roll equation alone, no PPE)");
     }

@@ -352,12 +352,27 @@ pub fn laplacian_sum(
     re: f64,
     pairs: &mut NearPairs,
 ) -> Vec3 {
+    laplacian_sum_weighted(pos, u, i, nbrs, re, pairs, |_| 1.0)
+}
+
+/// sum_j (u_j - u_i) W(r_ij) c_j with a per-pair factor `c(j)` (a pair viscosity, for one): the shared
+/// loop of [`laplacian_sum`] (c = 1, the same bits) and the SPS viscous term.
+pub fn laplacian_sum_weighted(
+    pos: &[Vec3],
+    u: &[Vec3],
+    i: usize,
+    nbrs: &[u32],
+    re: f64,
+    pairs: &mut NearPairs,
+    c: impl Fn(usize) -> f64,
+) -> Vec3 {
     let ui = u[i];
     pairs.gather(pos, &pos[i], nbrs, re);
     let mut s = Vec3::zeros();
     for (&j, &w) in pairs.j().iter().zip(pairs.w()) {
         if w > 0.0 {
-            s += (u[j as usize] - ui) * w;
+            let j = j as usize;
+            s += (u[j] - ui) * (w * c(j));
         }
     }
     s

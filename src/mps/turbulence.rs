@@ -12,7 +12,7 @@
 //! spacing, so nu_t dt / l0^2 <= Cs^2 |S| cfl l0 / v_max is of order cfl Cs^2, far below 1/4.
 
 use crate::base::geometry::Vec3;
-use crate::mps::operators::NearPairs;
+use crate::mps::operators::{laplacian_sum_weighted, NearPairs};
 use crate::mps::step::{Fluid, StepError};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
@@ -66,21 +66,15 @@ pub fn eddy_laplacian_sum(
     re: f64,
     pairs: &mut NearPairs,
 ) -> Vec3 {
-    let ui = vel[i];
-    pairs.gather(pos, &pos[i], nbrs, re);
-    let mut s = Vec3::zeros();
-    for (&j, &w) in pairs.j().iter().zip(pairs.w()) {
-        if w > 0.0 {
-            let j = j as usize;
-            let nu_j = if kind[j] == Kind::Fluid {
-                nu_t[j]
-            } else {
-                nu_t[i]
-            };
-            s += (vel[j] - ui) * (w * (nu + 0.5 * (nu_t[i] + nu_j)));
-        }
-    }
-    s
+    let nu_ij = |j: usize| {
+        let nu_j = if kind[j] == Kind::Fluid {
+            nu_t[j]
+        } else {
+            nu_t[i]
+        };
+        nu + 0.5 * (nu_t[i] + nu_j)
+    };
+    laplacian_sum_weighted(pos, vel, i, nbrs, re, pairs, nu_ij)
 }
 
 impl Fluid<'_> {

@@ -293,7 +293,7 @@ fn dispatch(
                     1e3 * s.mean_solve_s,
                     s.mean_iterations,
                     1e3 * s.mean_halo_s,
-                    100.0 * s.pattern_reused as f64 / s.steps.max(1) as f64,
+                    100.0 * s.pattern_reused as f64 / s.steps_taken.max(1) as f64,
                     s.list_builds
                 );
                 if s.rejected_steps > 0 {

@@ -198,3 +198,28 @@ fn binary_exits_nonzero_naming_file_and_key() {
     );
     let _ = Path::new("");
 }
+
+/// The Verlet skin left out follows the step: 0.2 l0 with the fixed step, 5 cfl with the CFL step
+/// (clamped to 2 l0); a value set in the case wins.
+#[test]
+fn the_default_skin_follows_the_time_step_policy() {
+    let skin = |sets: &[&str]| {
+        let c = load(&base(), sets).expect("valid case");
+        let fp = FluidParams::from_case(&c);
+        (c.numerics.skin(), fp.skin / c.numerics.l0)
+    };
+    let fixed = skin(&["numerics.dt_policy=\"fixed\""]);
+    assert!(
+        (fixed.0 - 0.2).abs() < 1e-12 && (fixed.1 - 0.2).abs() < 1e-9,
+        "{fixed:?}"
+    );
+    let cfl = skin(&["numerics.dt_policy=\"cfl\"", "numerics.cfl=0.3"]);
+    assert!(
+        (cfl.0 - 1.5).abs() < 1e-12 && (cfl.1 - 1.5).abs() < 1e-9,
+        "{cfl:?}"
+    );
+    let high = skin(&["numerics.dt_policy=\"cfl\"", "numerics.cfl=0.6"]);
+    assert!((high.0 - 2.0).abs() < 1e-12, "{high:?}");
+    let set = skin(&["numerics.dt_policy=\"cfl\"", "numerics.skin=0.4"]);
+    assert!((set.0 - 0.4).abs() < 1e-12, "{set:?}");
+}

@@ -84,6 +84,8 @@ pub enum SimError {
 #[derive(Debug, Clone, Default)]
 pub struct RunSummary {
     pub steps: u64,
+    /// Steps this process took (fewer than `steps` after a restart).
+    pub steps_taken: u64,
     pub end_time: f64,
     pub wall_s: f64,
     pub out_dir: PathBuf,
@@ -193,6 +195,8 @@ pub(super) struct Run<'a> {
     pub(super) last_checkpoint: Option<(u64, f64)>,
     pub(super) sums: StepReport,
     pub(super) sum_wall: f64,
+    /// The step this process started from (not 0 after a restart): the means are over the steps taken.
+    pub(super) first_step: u64,
     pub(super) n_fluid: u64,
     /// Step tries rejected so far, and in the step in progress.
     pub(super) rejected_steps: u64,
@@ -397,6 +401,7 @@ impl<'a> Run<'a> {
         let fluid = make_fluid(petsc, &mut domain, case, &pose, particles, (stages, inject))?;
         let probes = Probes::from_case(case, fluid.as_ref().map_or(0.0, |f| f.lap.re));
         let series = open_series(&domain, case, &probes, opts, saved_series)?;
+        let first_step = clock.step;
         let mut run = Run {
             case,
             opts,
@@ -415,6 +420,7 @@ impl<'a> Run<'a> {
             last_checkpoint: None,
             sums: StepReport::default(),
             sum_wall: 0.0,
+            first_step,
             rejected_steps: 0,
             retries_this_step: 0,
             n_fluid: 0,
@@ -589,10 +595,11 @@ impl<'a> Run<'a> {
     }
 
     fn summary(&self, ending: Ending, wall0: Instant) -> RunSummary {
-        let n = self.clock.step.max(1) as f64;
+        let n = (self.clock.step - self.first_step).max(1) as f64;
         let s = &self.sums;
         RunSummary {
             steps: self.clock.step,
+            steps_taken: self.clock.step - self.first_step,
             end_time: self.clock.t,
             wall_s: wall0.elapsed().as_secs_f64(),
             out_dir: self.opts.out_dir.clone(),

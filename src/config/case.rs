@@ -267,9 +267,9 @@ pub struct NumericsSpec {
     #[serde(default = "default_max_retries")]
     pub max_retries: u32,
     /// Verlet skin of the neighbour lists, in l0: they hold the pairs within re_max + skin and are kept
-    /// while no particle can have moved half of it.
-    #[serde(default = "default_skin")]
-    pub skin: f64,
+    /// while no particle can have moved half of it. Unset: [`NumericsSpec::skin`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skin: Option<f64>,
     /// When the neighbour lists and the ghost layer are rebuilt: "skin" (kept while no particle can
     /// have moved half the Verlet skin) or "every_step" (to compare against).
     #[serde(default)]
@@ -284,8 +284,24 @@ fn default_shifting_a() -> f64 {
 fn default_shifting_floor() -> f64 {
     1e-3
 }
-fn default_skin() -> f64 {
-    0.2
+/// The Verlet skin with a fixed step, in l0.
+pub const SKIN_FIXED: f64 = 0.2;
+
+/// With the CFL step the skin is this many times the CFL number (l0): the fastest particle moves cfl
+/// l0 a step, so the lists last about two steps (docs/performance.md, "Neighbour lists at the CFL
+/// step").
+pub const SKIN_PER_CFL: f64 = 5.0;
+
+impl NumericsSpec {
+    /// The Verlet skin in l0: `skin` when set; otherwise 0.2 with a fixed step, and 5 cfl (within
+    /// [0.2, 2]) with the CFL step, where a particle moves up to cfl l0 each step and a list rebuilt
+    /// two or three times a step would cost more than its longer candidate lists.
+    pub fn skin(&self) -> f64 {
+        self.skin.unwrap_or(match self.dt_policy {
+            DtPolicy::Fixed => SKIN_FIXED,
+            DtPolicy::Cfl => (SKIN_PER_CFL * self.cfl).clamp(SKIN_FIXED, 2.0),
+        })
+    }
 }
 
 fn default_max_retries() -> u32 {

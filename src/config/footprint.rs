@@ -122,7 +122,7 @@ pub fn estimate(case: &Case) -> Footprint {
         (fx + 2.0 * nl) * (fy + nl) - fluid
     };
     let active = fluid + shell.min(boundary);
-    let skin = n.skin;
+    let skin = n.skin();
     let per_active = LIST_ENTRY_BYTES * neighbours_within(re_max + skin, dim)
         + PAIR_BYTES * neighbours_within(n.re_number_density, dim)
         + PPE_ENTRY_BYTES * (neighbours_within(n.re_laplacian, dim) + 1.0);

@@ -55,6 +55,13 @@ fn order_by_key(key: &[u64], by_key: &mut Vec<u32>, slot: &mut Vec<u32>) {
     by_key.sort_unstable_by_key(|&j| key[j as usize]);
 }
 
+/// The particles in increasing key (`by_key`) and each particle's place in that order (`rank`).
+#[derive(Debug, Clone, Copy)]
+struct KeyOrder<'a> {
+    by_key: &'a [u32],
+    rank: &'a [u32],
+}
+
 /// Candidates binned in a grid: those of cell c are `sorted[cell_start[c]..cell_start[c + 1]]`, with
 /// their positions in `at` and what a list stores of them in `tag`, in the same order (the scan then
 /// reads memory in sequence).
@@ -68,8 +75,9 @@ struct Cells {
 }
 
 impl Cells {
-    /// Bins the points with `include(i)` in cells of `cell` (`cell_of` scratch); a list will store
-    /// `rank[i]` of a neighbour i, or i without ranks.
+    /// Bins the points with `include(i)` in cells of `cell` (`cell_of` scratch). With a key order
+    /// each cell holds its points in key order and a list will store `rank[i]` of a neighbour i;
+    /// without one, i.
     fn bin(
         &mut self,
         pos: &[Vec3],
@@ -77,7 +85,7 @@ impl Cells {
         cell: f64,
         dim: usize,
         cell_of: &mut Vec<u32>,
-        rank: Option<&[u32]>,
+        key_order: Option<KeyOrder>,
     ) {
         let grid = Grid::covering(pos, &include, cell, dim);
         let (n, nc) = (pos.len(), grid.n_cells());
@@ -98,19 +106,26 @@ impl Cells {
         self.sorted.clear();
         self.sorted.resize(self.cell_start[nc] as usize, 0);
         let mut fill: Vec<u32> = self.cell_start[..nc].to_vec();
-        for (i, &c) in cell_of.iter().enumerate() {
+        // In key order when there is one: each cell's run is then sorted, and a list gathered from
+        // the cells is a few sorted runs, which the sort merges.
+        let mut place = |i: usize| {
+            let c = cell_of[i];
             if c != u32::MAX {
                 self.sorted[fill[c as usize] as usize] = i as u32;
                 fill[c as usize] += 1;
             }
+        };
+        match key_order {
+            Some(k) => k.by_key.iter().for_each(|&i| place(i as usize)),
+            None => (0..n).for_each(place),
         }
         self.at.clear();
         self.at.extend(self.sorted.iter().map(|&j| pos[j as usize]));
         self.tag.clear();
-        match rank {
-            Some(rank) => self
+        match key_order {
+            Some(k) => self
                 .tag
-                .extend(self.sorted.iter().map(|&j| rank[j as usize])),
+                .extend(self.sorted.iter().map(|&j| k.rank[j as usize])),
             None => self.tag.extend_from_slice(&self.sorted),
         }
         self.grid = Some(grid);
@@ -155,10 +170,34 @@ impl Grid {
     pub fn coords(&self, p: &Vec3) -> [usize; 3] {
         let mut c = [0usize; 3];
         for (a, ca) in c.iter_mut().enumerate() {
-            let v = ((p[a] - self.origin[a]) / self.cell).floor();
+            // Truncation is the floor once negatives are clamped to 0 (and needs no libm call).
+            let v = (p[a] - self.origin[a]) / self.cell;
             *ca = (v.max(0.0) as usize).min(self.dims[a] - 1);
         }
         c
+    }
+
+    /// The cell index along `axis` of the coordinate `v`, clamped to the grid.
+    #[inline]
+    pub fn cell_at(&self, v: f64, axis: usize) -> usize {
+        let k = (v - self.origin[axis]) / self.cell;
+        (k.max(0.0) as usize).min(self.dims[axis] - 1)
+    }
+
+    /// The squared distance from `p` to the slab of cells `k` along `axis` (0 inside it). The edge
+    /// cells reach to infinity, since `coords` clamps points beyond the grid into them.
+    #[inline]
+    pub fn gap2(&self, p: &Vec3, axis: usize, k: usize) -> f64 {
+        let lo = self.origin[axis] + k as f64 * self.cell;
+        let hi = lo + self.cell;
+        let below = if k == 0 { 0.0 } else { lo - p[axis] };
+        let above = if k + 1 == self.dims[axis] {
+            0.0
+        } else {
+            p[axis] - hi
+        };
+        let g = below.max(above).max(0.0);
+        g * g
     }
 
     #[inline]
@@ -282,12 +321,15 @@ impl NeighborList {
             }
         }
         let ordered = key.is_some();
-        let ranks = ordered.then_some(&rank[..]);
+        let key_order = ordered.then_some(KeyOrder {
+            by_key: &by_key,
+            rank: &rank,
+        });
         let (mut all, mut narrow) = (
             std::mem::take(&mut self.all),
             std::mem::take(&mut self.narrow),
         );
-        all.bin(pos, &candidate, cell, dim, &mut self.cell_of, ranks);
+        all.bin(pos, &candidate, cell, dim, &mut self.cell_of, key_order);
         let any_narrow = (0..n).any(|i| owner(i) && narrow_owner(i));
         if any_narrow {
             narrow.bin(
@@ -296,10 +338,11 @@ impl NeighborList {
                 cell,
                 dim,
                 &mut self.cell_of,
-                ranks,
+                key_order,
             );
         }
         let r2 = radius * radius;
+        let r2_cull = r2 * (1.0 + 1e-9);
         self.start.clear();
         self.start.reserve(n + 1);
         self.start.push(0);
@@ -324,27 +367,48 @@ impl NeighborList {
                     if z < 0 || z >= grid.dims[2] as isize {
                         continue;
                     }
+                    let gz2 = grid.gap2(&pi, 2, z as usize);
                     for dy in -yr..=yr {
                         let y = c[1] as isize + dy;
                         if y < 0 || y >= grid.dims[1] as isize {
                             continue;
                         }
+                        // Only the cells of the row that the sphere reaches: rows beyond the radius
+                        // are skipped and the rest trimmed in x, which leaves out cells with no
+                        // point within the radius (a margin covers the binning's round-off).
+                        let gyz2 = gz2 + grid.gap2(&pi, 1, y as usize);
+                        if gyz2 >= r2_cull {
+                            continue;
+                        }
+                        let ext = (r2_cull - gyz2).sqrt();
                         let x0 = (c[0] as isize - reach).max(0) as usize;
                         let x1 = (c[0] + SPLIT).min(grid.dims[0] - 1);
+                        let (x0, x1) = (
+                            x0.max(grid.cell_at(pi.x - ext, 0)),
+                            x1.min(grid.cell_at(pi.x + ext, 0)),
+                        );
+                        if x0 > x1 {
+                            continue;
+                        }
                         let row = grid.index([0, y as usize, z as usize]);
                         let (s, e) = (
                             cells.cell_start[row + x0] as usize,
                             cells.cell_start[row + x1 + 1] as usize,
                         );
+                        // Every candidate is written and the hits advance the cursor: no branch to
+                        // mispredict.
+                        let mut m = self.idx.len();
+                        self.idx.resize(m + (e - s), 0);
+                        let out = &mut self.idx[..];
                         let hits = cells.sorted[s..e]
                             .iter()
                             .zip(&cells.at[s..e])
                             .zip(&cells.tag[s..e]);
                         for ((&j, pj), &tag) in hits {
-                            if j as usize != i && (pj - pi).norm_squared() < r2 {
-                                self.idx.push(tag);
-                            }
+                            out[m] = tag;
+                            m += usize::from((j as usize != i) & ((pj - pi).norm_squared() < r2));
                         }
+                        self.idx.truncate(m);
                     }
                 }
                 if ordered {
@@ -417,6 +481,50 @@ mod tests {
                 };
                 assert_eq!(got, want, "particle {i}, dim {dim}");
             }
+        }
+    }
+
+    /// Owners beyond the candidates' bounding box (first-layer walls against a fluid grid) and
+    /// pairs at the radius within round-off: the culled scan finds what a brute-force search finds.
+    #[test]
+    fn owners_outside_the_grid_match_brute_force() {
+        let l0 = 0.004;
+        let r = 3.3 * l0;
+        let mut pos: Vec<Vec3> = Vec::new();
+        for x in 0..30 {
+            for y in 0..12 {
+                for z in 0..8 {
+                    pos.push(Vec3::new(x as f64 * l0, y as f64 * l0, z as f64 * l0));
+                }
+            }
+        }
+        let n_cand = pos.len();
+        // Owners below, beside and beyond the block, some exactly r from a lattice point.
+        for k in 0..40 {
+            let t = k as f64 * 0.37 * l0;
+            pos.push(Vec3::new(t, -0.5 * l0 - 0.02 * t, 3.0 * l0));
+            pos.push(Vec3::new(-r + 1e-3 * t, 5.0 * l0, 2.0 * l0));
+            pos.push(Vec3::new(
+                29.0 * l0 + 0.5 * t,
+                11.0 * l0 + 0.2 * t,
+                7.0 * l0 + 0.1 * t,
+            ));
+        }
+        pos.push(Vec3::new(-r, 4.0 * l0, 4.0 * l0));
+        let mut nl = NeighborList::default();
+        nl.build(&pos, |j| j < n_cand, |i| i >= n_cand || i % 11 == 0, r, 3);
+        for i in 0..pos.len() {
+            let mut got: Vec<u32> = nl.of(i).to_vec();
+            got.sort();
+            let want: Vec<u32> = if i >= n_cand || i % 11 == 0 {
+                (0..n_cand)
+                    .filter(|&j| j != i && (pos[j] - pos[i]).norm_squared() < r * r)
+                    .map(|j| j as u32)
+                    .collect()
+            } else {
+                vec![]
+            };
+            assert_eq!(got, want, "particle {i}");
         }
     }
 

@@ -111,7 +111,7 @@ impl FluidParams {
             alpha: n.surface_alpha,
             beta: n.surface_beta,
             sound_speed: n.sound_speed,
-            skin: n.skin * l0,
+            skin: n.skin() * l0,
             volume,
             wall_ppe: n.wall_pressure == WallPressure::Ppe,
             wall_mirror: n.wall_pressure == WallPressure::Mirror,

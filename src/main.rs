@@ -505,10 +505,26 @@ fn print_summary(c: &Case) -> anyhow::Result<()> {
             c.dt_max()
         ),
     }
+    match n.dt_policy {
+        mps_petsc::config::case::DtPolicy::Fixed => println!(
+            "  end time: {} s ({} steps)",
+            n.end_time,
+            (n.end_time / n.dt).ceil()
+        ),
+        mps_petsc::config::case::DtPolicy::Cfl => println!(
+            "  end time: {} s (at least {} steps at dt_max)",
+            n.end_time,
+            (n.end_time / c.dt_max()).ceil()
+        ),
+    }
     println!(
-        "  end time: {} s ({} fixed steps)",
-        n.end_time,
-        (n.end_time / n.dt).ceil()
+        "  neighbour lists: re + skin, skin {} l0{}",
+        n.skin(),
+        if n.skin.is_some() {
+            ""
+        } else {
+            " (the default for this time step)"
+        }
     );
     let mode = match c.motion.mode {
         MotionMode::Fixed => format!("fixed at {} deg heel", c.motion.heel_deg),

@@ -56,11 +56,11 @@ impl Block {
             step,
             dim: self.dim,
             position: &self.position,
-            velocity: &self.velocity,
-            pressure: &self.pressure,
-            number_density: &self.number_density,
+            velocity: Some(&self.velocity),
+            pressure: Some(&self.pressure),
+            number_density: Some(&self.number_density),
             kind: &self.kind,
-            free_surface: &self.free_surface,
+            free_surface: Some(&self.free_surface),
             id: &self.id,
             eddy_viscosity: None,
         }
@@ -93,11 +93,17 @@ fn case(
         (got.dim == dim, "dim"),
         (got.n_particles == total as u64, "n_particles"),
         (got.position == want.position, "position"),
-        (got.velocity == want.velocity, "velocity"),
-        (got.pressure == want.pressure, "pressure"),
-        (got.number_density == want.number_density, "number_density"),
+        (got.velocity.as_ref() == Some(&want.velocity), "velocity"),
+        (got.pressure.as_ref() == Some(&want.pressure), "pressure"),
+        (
+            got.number_density.as_ref() == Some(&want.number_density),
+            "number_density",
+        ),
         (got.kind == want.kind, "kind"),
-        (got.free_surface == want.free_surface, "free_surface"),
+        (
+            got.free_surface.as_ref() == Some(&want.free_surface),
+            "free_surface",
+        ),
         (got.id == want.id, "id"),
         (!mps_petsc_tmp(path).exists(), "temporary file left behind"),
     ];
@@ -179,6 +185,7 @@ fn run(comm: &SimpleCommunicator, dir: &Path) -> Result<(), String> {
                 n_particles: counts_a.iter().sum::<usize>() as u64,
                 dim: 2,
                 eddy_viscosity: false,
+                omitted: Vec::new(),
             },
             XdmfEntry {
                 file_name: "snap_b.h5".into(),
@@ -186,6 +193,7 @@ fn run(comm: &SimpleCommunicator, dir: &Path) -> Result<(), String> {
                 n_particles: counts_b.iter().sum::<usize>() as u64,
                 dim: 3,
                 eddy_viscosity: false,
+                omitted: Vec::new(),
             },
         ];
         write_xdmf(dir, &entries).map_err(|e| e.to_string())?;

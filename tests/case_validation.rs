@@ -84,7 +84,7 @@ fn invalid_cases_are_rejected_with_file_key_and_reason() {
         ),
         (
             "output.fields=[\"position\", \"velocity\"]",
-            &["output.fields", "a subset is not supported"],
+            &["output.fields", "must hold \"kind\""],
         ),
         ("output.series_every=0", &["output.series_every"]),
         ("solver.rtol=0.0", &["solver.rtol"]),

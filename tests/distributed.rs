@@ -208,11 +208,15 @@ fn ppe_solution_np1_np2_one_step() {
     let b = run("dist_ppe_np2", 2, case, &sets, &extra);
     let (ka, kb) = (by_id(&a.last), by_id(&b.last));
     assert_eq!(a.last.n_particles, b.last.n_particles);
-    let scale = a.last.pressure.iter().fold(0.0f64, |m, p| m.max(p.abs()));
+    let (pa, pb) = (
+        a.last.pressure.as_deref().expect("pressure"),
+        b.last.pressure.as_deref().expect("pressure"),
+    );
+    let scale = pa.iter().fold(0.0f64, |m, p| m.max(p.abs()));
     let mut worst: f64 = 0.0;
     for (&i, &j) in ka.iter().zip(&kb) {
         assert_eq!(a.last.id[i], b.last.id[j]);
-        worst = worst.max((a.last.pressure[i] - b.last.pressure[j]).abs());
+        worst = worst.max((pa[i] - pb[j]).abs());
     }
     let unknowns = a.series.column("ppe_unknowns").unwrap()[0];
     println!(

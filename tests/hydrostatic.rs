@@ -72,24 +72,25 @@ fn run_case(r: &Run) -> Outcome {
     assert!(out.status.success(), "{}", common::text(&out));
     let snap = read_snapshot(&dir.join("snapshot_000001.h5")).expect("final snapshot");
     assert!((snap.time_s - end).abs() < 1e-9);
+    let pressure = snap.pressure.as_deref().expect("pressure");
     let dim = snap.dim;
     let (rho, g) = (998.0, 9.81);
     let (mut num, mut den) = (0.0, 0.0);
     let (mut err_sum, mut deep) = (0.0, 0usize);
     let mut ids = Vec::new();
     let mut pressure_by_id = Vec::new();
-    for k in 0..snap.n_particles as usize {
+    for (k, &pk) in pressure.iter().enumerate() {
         if snap.kind[k] != 0 {
             continue;
         }
         ids.push(snap.id[k]);
-        pressure_by_id.push((snap.id[k], snap.pressure[k]));
+        pressure_by_id.push((snap.id[k], pk));
         let y = snap.position[k * dim + 1];
         if y < level - 3.0 * l0 {
             let exact = rho * g * (level - y);
-            num += (snap.pressure[k] - exact).powi(2);
+            num += (pk - exact).powi(2);
             den += exact * exact;
-            err_sum += snap.pressure[k] - exact;
+            err_sum += pk - exact;
             deep += 1;
         }
     }
@@ -299,17 +300,18 @@ fn hydrostatic_3d_settled_pressure() {
     for k in 15..=25 {
         let snap = read_snapshot(&dir.join(format!("snapshot_{k:06}.h5"))).expect("snapshot");
         assert!(snap.time_s > 0.29, "snapshot {k} at {} s", snap.time_s);
+        let pressure = snap.pressure.as_deref().expect("pressure");
         let (mut num, mut den) = (0.0, 0.0);
-        for i in 0..snap.n_particles as usize {
+        for (i, &pi) in pressure.iter().enumerate() {
             if snap.kind[i] != 0 {
                 continue;
             }
             let y = snap.position[i * 3 + 1];
             let e = sum.entry(snap.id[i]).or_insert((0.0, 0.0, 0));
-            *e = (e.0 + snap.pressure[i], e.1 + y, e.2 + 1);
+            *e = (e.0 + pi, e.1 + y, e.2 + 1);
             if y < level - 3.0 * l0 {
                 let exact = rho * g * (level - y);
-                num += (snap.pressure[i] - exact).powi(2);
+                num += (pi - exact).powi(2);
                 den += exact * exact;
             }
         }

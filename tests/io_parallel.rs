@@ -114,11 +114,11 @@ fn view(o: &Owned, dim: usize) -> SnapshotData<'_> {
         step: 42,
         dim,
         position: &o.position,
-        velocity: &o.velocity,
-        pressure: &o.pressure,
-        number_density: &o.number_density,
+        velocity: Some(&o.velocity),
+        pressure: Some(&o.pressure),
+        number_density: Some(&o.number_density),
         kind: &o.kind,
-        free_surface: &o.free_surface,
+        free_surface: Some(&o.free_surface),
         id: &o.id,
         eddy_viscosity: None,
     }
@@ -143,11 +143,11 @@ fn snapshot_single_rank() {
         assert_eq!(s.dim, dim);
         assert_eq!(s.n_particles, 7);
         assert_eq!(s.position, o.position);
-        assert_eq!(s.velocity, o.velocity);
-        assert_eq!(s.pressure, o.pressure);
-        assert_eq!(s.number_density, o.number_density);
+        assert_eq!(s.velocity.as_ref(), Some(&o.velocity));
+        assert_eq!(s.pressure.as_ref(), Some(&o.pressure));
+        assert_eq!(s.number_density.as_ref(), Some(&o.number_density));
         assert_eq!(s.kind, o.kind);
-        assert_eq!(s.free_surface, o.free_surface);
+        assert_eq!(s.free_surface.as_ref(), Some(&o.free_surface));
         assert_eq!(s.id, o.id);
         let file = hdf5::File::open(&path).unwrap();
         assert_eq!(
@@ -171,6 +171,26 @@ fn snapshot_single_rank() {
     };
     write_snapshot(&world, &path, &data).unwrap();
     assert_eq!(read_snapshot(&path).unwrap().eddy_viscosity, Some(nu_t));
+
+    // A subset of the fields (`output.fields`): the left-out datasets are not in the file and read
+    // back as absent; the rest to the bit.
+    let path = dir.join("snap_subset.h5");
+    let data = SnapshotData {
+        velocity: None,
+        number_density: None,
+        free_surface: None,
+        ..view(&o, 3)
+    };
+    write_snapshot(&world, &path, &data).unwrap();
+    let s = read_snapshot(&path).unwrap();
+    assert_eq!(
+        (s.velocity, s.number_density, s.free_surface),
+        (None, None, None)
+    );
+    assert_eq!(s.pressure.as_ref(), Some(&o.pressure));
+    assert_eq!((s.position, s.id), (o.position.clone(), o.id.clone()));
+    let file = hdf5::File::open(&path).unwrap();
+    assert!(!file.link_exists("velocity") && file.link_exists("pressure"));
 
     // Zero particles is a valid snapshot.
     let empty = owned(2, 0);

@@ -55,8 +55,30 @@ fn check_data_item(dir: &Path, item: roxmltree::Node, expect_dims: &[usize]) -> 
     file.to_string()
 }
 
-fn check_run(np: usize) {
-    let dir = common::scratch(&format!("xdmf_np{np}"));
+/// The fields of a snapshot's point data (all but the position, which is the geometry).
+const ALL: [&str; 6] = [
+    "velocity",
+    "pressure",
+    "number_density",
+    "kind",
+    "free_surface",
+    "id",
+];
+
+/// A run with `output.fields` set to the position and `fields` (all by default) on `np` ranks: the
+/// index lists exactly those fields, and each matches its snapshot.
+fn check_run(np: usize, fields: &[&str]) {
+    let tag = if fields.len() == ALL.len() {
+        ""
+    } else {
+        "_subset"
+    };
+    let dir = common::scratch(&format!("xdmf_np{np}{tag}"));
+    let list: Vec<String> = std::iter::once("position")
+        .chain(fields.iter().copied())
+        .map(|f| format!("{f:?}"))
+        .collect();
+    let fields_set = format!("output.fields=[{}]", list.join(", "));
     let args = [
         "run",
         "cases/hydrostatic_2d.toml",
@@ -67,6 +89,8 @@ fn check_run(np: usize) {
         "numerics.end_time=0.02",
         "--set",
         "output.snapshot_interval=0.005",
+        "--set",
+        &fields_set,
     ];
     let out = common::run(np, &args, 300);
     assert!(out.status.success(), "{}", common::text(&out));
@@ -125,17 +149,14 @@ fn check_run(np: usize) {
             assert_eq!(check_data_item(&dir, item, &dims), file);
             names.push(a.attribute("Name").unwrap().to_string());
         }
-        for field in [
-            "velocity",
-            "pressure",
-            "number_density",
-            "kind",
-            "free_surface",
-            "id",
-        ] {
-            assert!(names.iter().any(|n| n == field), "no point data {field}");
-        }
+        names.sort();
+        let mut want: Vec<String> = fields.iter().map(|f| f.to_string()).collect();
+        want.sort();
+        assert_eq!(names, want, "point data");
         let h5 = hdf5::File::open(dir.join(&file)).unwrap();
+        for field in ALL.iter().filter(|f| !fields.contains(f)) {
+            assert!(!h5.link_exists(field), "{file} holds {field}, left out");
+        }
         let t_file: f64 = h5.attr("time").unwrap().read_scalar().unwrap();
         assert_eq!(t_file, time, "{file}: Time {time} vs attribute {t_file}");
         let complete: u8 = h5.attr("complete").unwrap().read_scalar().unwrap();
@@ -160,10 +181,16 @@ fn check_run(np: usize) {
 
 #[test]
 fn xdmf_index_matches_snapshots_one_rank() {
-    check_run(0);
+    check_run(0, &ALL);
 }
 
 #[test]
 fn xdmf_index_matches_snapshots_two_ranks() {
-    check_run(2);
+    check_run(2, &ALL);
+}
+
+/// `output.fields` with a subset: the snapshots and the index hold those fields alone.
+#[test]
+fn a_subset_of_fields_is_written_and_indexed_alone() {
+    check_run(2, &["pressure", "kind", "id"]);
 }

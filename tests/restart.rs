@@ -258,6 +258,16 @@ fn restart_refuses_a_checkpoint_of_another_case() {
         );
         assert!(!t.contains("panicked"), "{t}");
     }
+    // The snapshot fields stay: a run's snapshots and its index hold one set of datasets.
+    let mut a = args(&d, &["--restart", &checkpoint(&d)]);
+    a.extend([
+        "--set".into(),
+        "output.fields=[\"position\", \"kind\", \"id\"]".into(),
+    ]);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    let o = common::run(0, &a, 120);
+    let t = common::text(&o);
+    assert!(!o.status.success() && t.contains("output.fields"), "{t}");
 }
 
 #[test]

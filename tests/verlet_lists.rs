@@ -126,6 +126,7 @@ type Measure<'a> = &'a dyn Fn(&[f64; 3], &[f64; 3], &[f64; 3]) -> f64;
 /// A snapshot's time and fluid.
 fn fluid_by_id(path: &Path) -> (f64, Fluid) {
     let s = read_snapshot(path).expect("snapshot");
+    let vel = s.velocity.as_deref().expect("velocity");
     let mut m = HashMap::new();
     let d = s.dim;
     for (k, &id) in s.id.iter().enumerate() {
@@ -136,7 +137,7 @@ fn fluid_by_id(path: &Path) -> (f64, Fluid) {
                 v[..d].copy_from_slice(&a[d * k..d * (k + 1)]);
                 v
             };
-            m.insert(id, (v3(&s.position), v3(&s.velocity)));
+            m.insert(id, (v3(&s.position), v3(vel)));
         }
     }
     (s.time_s, m)

@@ -5,6 +5,7 @@
 use super::sim::{on_root, Run, RunOptions, SimError};
 use crate::base::geometry::Pose;
 use crate::config::case::Case;
+use crate::config::case::OutputSpec;
 use crate::io::checkpoint::{self, CheckpointError, RunState};
 use crate::io::probes::Probes;
 use crate::io::{self, SeriesWriter, SnapshotData, XdmfEntry};
@@ -175,7 +176,7 @@ impl<'a> Run<'a> {
                     &self.domain,
                     f,
                     &self.opts.out_dir,
-                    c.xdmf.len(),
+                    &self.case.output,
                     t,
                     step,
                     &mut c.xdmf,
@@ -217,35 +218,48 @@ impl<'a> Run<'a> {
     }
 }
 
-/// Writes fluid and wall particles (dummies are left out: they only complete the number density).
+/// Writes fluid and wall particles (dummies are left out: they only complete the number density), the
+/// fields `output.fields` holds, as the next snapshot of `xdmf`.
 pub(super) fn write_snapshot(
     domain: &Domain,
     f: &Fluid,
     dir: &Path,
-    index: usize,
+    o: &OutputSpec,
     t: f64,
     step: u64,
     xdmf: &mut Vec<XdmfEntry>,
 ) -> Result<(), SimError> {
+    let index = xdmf.len();
     let dim = f.params.dim;
     let p = &f.p;
     let sel: Vec<usize> = (0..p.n_owned)
         .filter(|&i| p.kind[i] != Kind::Dummy)
         .collect();
     let mut position = Vec::with_capacity(sel.len() * dim);
-    let mut velocity = Vec::with_capacity(sel.len() * dim);
     for &i in &sel {
         position.extend_from_slice(&p.pos[i].as_slice()[..dim]);
-        velocity.extend_from_slice(&p.vel[i].as_slice()[..dim]);
     }
+    // Only the fields `output.fields` holds are gathered.
+    let velocity: Option<Vec<f64>> = o.holds("velocity").then(|| {
+        let mut v = Vec::with_capacity(sel.len() * dim);
+        for &i in &sel {
+            v.extend_from_slice(&p.vel[i].as_slice()[..dim]);
+        }
+        v
+    });
     let get = |v: &Vec<f64>, i: usize| v.get(i).copied().unwrap_or(0.0);
-    let pressure: Vec<f64> = sel.iter().map(|&i| p.pressure[i]).collect();
-    let nd: Vec<f64> = sel.iter().map(|&i| get(&f.number_density, i)).collect();
+    let pressure: Option<Vec<f64>> = o
+        .holds("pressure")
+        .then(|| sel.iter().map(|&i| p.pressure[i]).collect());
+    let nd: Option<Vec<f64>> = o
+        .holds("number_density")
+        .then(|| sel.iter().map(|&i| get(&f.number_density, i)).collect());
     let kind: Vec<u8> = sel.iter().map(|&i| p.kind[i] as u8).collect();
-    let fs: Vec<u8> = sel
-        .iter()
-        .map(|&i| f.surface.get(i).copied().unwrap_or(false) as u8)
-        .collect();
+    let fs: Option<Vec<u8>> = o.holds("free_surface").then(|| {
+        sel.iter()
+            .map(|&i| f.surface.get(i).copied().unwrap_or(false) as u8)
+            .collect()
+    });
     let id: Vec<u64> = sel.iter().map(|&i| p.id[i]).collect();
     let sps = f.params.sps_cs.is_some();
     let nu_t: Vec<f64> = if sps {
@@ -262,11 +276,11 @@ pub(super) fn write_snapshot(
             step,
             dim,
             position: &position,
-            velocity: &velocity,
-            pressure: &pressure,
-            number_density: &nd,
+            velocity: velocity.as_deref(),
+            pressure: pressure.as_deref(),
+            number_density: nd.as_deref(),
             kind: &kind,
-            free_surface: &fs,
+            free_surface: fs.as_deref(),
             id: &id,
             eddy_viscosity: sps.then_some(nu_t.as_slice()),
         },
@@ -278,6 +292,7 @@ pub(super) fn write_snapshot(
         n_particles: total,
         dim,
         eddy_viscosity: sps,
+        omitted: o.omitted_fields(),
     });
     // Rewritten (atomically) after every snapshot, so an interrupted run still has a valid index of its
     // complete snapshots, marked incomplete until the run is done.

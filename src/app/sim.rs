@@ -435,7 +435,15 @@ impl<'a> Run<'a> {
         let snap_dt = case.output.snapshot_interval;
         if let (Some(f), true) = (run.fluid.as_ref(), snap_dt > 0.0 && opts.restart.is_none()) {
             let c = &mut run.clock;
-            write_snapshot(&run.domain, f, &opts.out_dir, 0, c.t, c.step, &mut c.xdmf)?;
+            write_snapshot(
+                &run.domain,
+                f,
+                &opts.out_dir,
+                &case.output,
+                c.t,
+                c.step,
+                &mut c.xdmf,
+            )?;
             c.next_snapshot += snap_dt;
         }
         Ok(run)

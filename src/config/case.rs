@@ -362,7 +362,7 @@ pub struct OutputSpec {
     /// Simulated time between particle snapshots, s (0: no snapshots).
     #[serde(default)]
     pub snapshot_interval: f64,
-    /// Snapshot fields, a subset of SNAPSHOT_FIELDS; default: all.
+    /// Snapshot fields, a subset of SNAPSHOT_FIELDS holding REQUIRED_FIELDS; default: all.
     #[serde(default = "default_fields")]
     pub fields: Vec<String>,
     /// Write one series row every this many steps.
@@ -374,6 +374,25 @@ pub struct OutputSpec {
     /// Simulated time between checkpoints (`checkpoint.h5`), s (0: only when a run stops early).
     #[serde(default)]
     pub checkpoint_interval: f64,
+}
+
+/// The fields every snapshot holds: the XDMF geometry and what a particle is.
+pub const REQUIRED_FIELDS: [&str; 3] = ["position", "kind", "id"];
+
+impl OutputSpec {
+    /// Whether the snapshots hold `field` (one of SNAPSHOT_FIELDS).
+    pub fn holds(&self, field: &str) -> bool {
+        REQUIRED_FIELDS.contains(&field) || self.fields.iter().any(|f| f == field)
+    }
+
+    /// The fields of SNAPSHOT_FIELDS the snapshots leave out.
+    pub fn omitted_fields(&self) -> Vec<String> {
+        SNAPSHOT_FIELDS
+            .iter()
+            .filter(|f| !self.holds(f))
+            .map(|f| f.to_string())
+            .collect()
+    }
 }
 
 fn default_fields() -> Vec<String> {

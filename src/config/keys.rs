@@ -125,7 +125,7 @@ pub const KEYS: &[Key] = &[
     k("numerics.end_time", "s", R, "simulated end time"),
     k("output.directory", "path", R, "output directory, relative to the working directory (`--out` wins)"),
     k("output.snapshot_interval", "s", T("0.0"), "simulated time between particle snapshots (0: none)"),
-    k("output.fields", "", Shown("[\"position\", \"velocity\", \"pressure\", \"number_density\", \"kind\", \"free_surface\", \"id\"]", "all seven"), "snapshot fields: all of position, velocity, pressure, number_density, kind, free_surface, id (a subset is rejected)"),
+    k("output.fields", "", Shown("[\"position\", \"velocity\", \"pressure\", \"number_density\", \"kind\", \"free_surface\", \"id\"]", "all seven"), "snapshot fields: position, kind and id always, and any of velocity, pressure, number_density, free_surface"),
     k("output.series_every", "steps", T("1"), "one series row every this many steps"),
     k("output.surge_front", "", T("false"), "add the `front_x` column (surge front from the left wall, m); the run then writes front.csv and front.png against Martin & Moyce (dam break: the column is the fluid region)"),
     k("output.checkpoint_interval", "s", T("0.0"), "simulated time between checkpoints (0: only when a run stops early: --max-steps, a signal, a failure)"),

@@ -5,7 +5,7 @@
 
 use super::case::{
     Case, CaseError, CollisionModel, DsWalls, DtPolicy, MotionMode, SideWalls, SignalSpec,
-    Turbulence, SNAPSHOT_FIELDS,
+    Turbulence, REQUIRED_FIELDS, SNAPSHOT_FIELDS,
 };
 
 impl Case {
@@ -313,16 +313,16 @@ impl Case {
                 ));
             }
         }
-        // The writer and the XDMF index hold every field: a subset would be silently ignored.
-        if SNAPSHOT_FIELDS
+        if let Some(missing) = REQUIRED_FIELDS
             .iter()
-            .any(|f| !o.fields.iter().any(|g| g == f))
+            .find(|f| !o.fields.iter().any(|g| g == *f))
         {
             return Err(self.bad(
                 "output.fields",
                 format!(
-                    "snapshots always hold every field ({}); a subset is not supported",
-                    SNAPSHOT_FIELDS.join(", ")
+                    "must hold {missing:?}: every snapshot holds {} (the particles' places and \
+                     identities)",
+                    REQUIRED_FIELDS.join(", ")
                 ),
             ));
         }

@@ -109,7 +109,7 @@ const COST_ONLY: [&str; 2] = ["numerics.skin", "numerics.list_rebuild"];
 
 /// The case keys a checkpoint must agree on, flattened to `key.path = value`: everything but the title,
 /// the end time and the output keys that do not change the series (directory, snapshot and checkpoint
-/// intervals, snapshot fields), which a restart may change.
+/// intervals), which a restart may change.
 pub fn case_keys(case: &Case) -> BTreeMap<String, String> {
     let mut v = toml::Value::try_from(case).unwrap_or(toml::Value::Table(Default::default()));
     if let Some(t) = v.as_table_mut() {
@@ -118,12 +118,8 @@ pub fn case_keys(case: &Case) -> BTreeMap<String, String> {
             n.remove("end_time");
         }
         if let Some(o) = t.get_mut("output").and_then(|n| n.as_table_mut()) {
-            for k in [
-                "directory",
-                "snapshot_interval",
-                "checkpoint_interval",
-                "fields",
-            ] {
+            // `fields` stays: the index a restart rebuilds lists the case's fields for every snapshot.
+            for k in ["directory", "snapshot_interval", "checkpoint_interval"] {
                 o.remove(k);
             }
         }
@@ -574,6 +570,7 @@ fn read_local(domain: &Domain, path: &Path, case: &Case) -> Result<Restored, Che
                 n_particles: n,
                 dim,
                 eddy_viscosity: case.fluid.turbulence == crate::config::case::Turbulence::Sps,
+                omitted: case.output.omitted_fields(),
             })
             .collect()
     } else {

@@ -51,12 +51,12 @@ pub struct SnapshotData<'a> {
     pub dim: usize,
     /// `n_local * dim`, row-major (particle-major).
     pub position: &'a [f64],
-    /// `n_local * dim`, row-major.
-    pub velocity: &'a [f64],
-    pub pressure: &'a [f64],
-    pub number_density: &'a [f64],
+    /// `n_local * dim`, row-major; None when `output.fields` leaves it out (so for the next three).
+    pub velocity: Option<&'a [f64]>,
+    pub pressure: Option<&'a [f64]>,
+    pub number_density: Option<&'a [f64]>,
     pub kind: &'a [u8],
-    pub free_surface: &'a [u8],
+    pub free_surface: Option<&'a [u8]>,
     pub id: &'a [u64],
     /// The SPS eddy viscosity, m^2/s, written as `/eddy_viscosity` when the model is on.
     pub eddy_viscosity: Option<&'a [f64]>,
@@ -70,19 +70,46 @@ pub struct SnapshotOwned {
     pub dim: usize,
     pub n_particles: u64,
     pub position: Vec<f64>,
-    pub velocity: Vec<f64>,
-    pub pressure: Vec<f64>,
-    pub number_density: Vec<f64>,
+    /// None when the snapshot does not hold the field (`output.fields`; so for the next three).
+    pub velocity: Option<Vec<f64>>,
+    pub pressure: Option<Vec<f64>>,
+    pub number_density: Option<Vec<f64>>,
     pub kind: Vec<u8>,
-    pub free_surface: Vec<u8>,
+    pub free_surface: Option<Vec<u8>>,
     pub id: Vec<u64>,
     pub eddy_viscosity: Option<Vec<f64>>,
 }
 
+/// One per-particle dataset of a snapshot: its name and this rank's values.
+enum Column<'a> {
+    /// `n x dim` f64.
+    Rows(&'static str, &'a [f64]),
+    F64(&'static str, &'a [f64]),
+    U8(&'static str, &'a [u8]),
+    I64(&'static str, Vec<i64>),
+}
+
 impl SnapshotData<'_> {
-    /// Local particle count, taken from the scalar arrays.
+    /// Local particle count, taken from the kinds (always written).
     pub fn n_local(&self) -> usize {
-        self.pressure.len()
+        self.kind.len()
+    }
+
+    /// The datasets this snapshot writes, in file order: the fields `output.fields` holds.
+    fn columns(&self) -> Vec<Column<'_>> {
+        let mut c = vec![Column::Rows(DATASETS[0], self.position)];
+        c.extend(self.velocity.map(|v| Column::Rows(DATASETS[1], v)));
+        c.extend(self.pressure.map(|v| Column::F64(DATASETS[2], v)));
+        c.extend(self.number_density.map(|v| Column::F64(DATASETS[3], v)));
+        c.push(Column::U8(DATASETS[4], self.kind));
+        c.extend(self.free_surface.map(|v| Column::U8(DATASETS[5], v)));
+        // Signed: ParaView's XDMF2 reader narrows UInt to 32 bits; Int 8 it reads as 64-bit (ids < 2^63).
+        c.push(Column::I64(
+            DATASETS[6],
+            self.id.iter().map(|&v| v as i64).collect(),
+        ));
+        c.extend(self.eddy_viscosity.map(|v| Column::F64(EDDY_VISCOSITY, v)));
+        c
     }
 
     /// Checks that all arrays describe the same particles.
@@ -97,11 +124,19 @@ impl SnapshotData<'_> {
         let n = self.n_local();
         let lens = [
             ("position", self.position.len(), n * self.dim),
-            ("velocity", self.velocity.len(), n * self.dim),
-            ("pressure", self.pressure.len(), n),
-            ("number_density", self.number_density.len(), n),
+            (
+                "velocity",
+                self.velocity.map_or(n * self.dim, <[f64]>::len),
+                n * self.dim,
+            ),
+            ("pressure", self.pressure.map_or(n, <[f64]>::len), n),
+            (
+                "number_density",
+                self.number_density.map_or(n, <[f64]>::len),
+                n,
+            ),
             ("kind", self.kind.len(), n),
-            ("free_surface", self.free_surface.len(), n),
+            ("free_surface", self.free_surface.map_or(n, <[u8]>::len), n),
             ("id", self.id.len(), n),
             (
                 "eddy_viscosity",
@@ -299,36 +334,16 @@ fn create_datasets(
     let err = h5_err(tmp);
     let build = || -> hdf5::Result<Vec<hdf5::Dataset>> {
         let dim = data.dim;
-        let mut sets = vec![
-            file.new_dataset::<f64>()
-                .shape([total, dim])
-                .create(DATASETS[0])?,
-            file.new_dataset::<f64>()
-                .shape([total, dim])
-                .create(DATASETS[1])?,
-            file.new_dataset::<f64>()
-                .shape([total])
-                .create(DATASETS[2])?,
-            file.new_dataset::<f64>()
-                .shape([total])
-                .create(DATASETS[3])?,
-            file.new_dataset::<u8>()
-                .shape([total])
-                .create(DATASETS[4])?,
-            file.new_dataset::<u8>()
-                .shape([total])
-                .create(DATASETS[5])?,
-            // Signed: ParaView's XDMF2 reader narrows UInt to 32 bits; Int 8 it reads as 64-bit (ids < 2^63).
-            file.new_dataset::<i64>()
-                .shape([total])
-                .create(DATASETS[6])?,
-        ];
-        if data.eddy_viscosity.is_some() {
-            sets.push(
-                file.new_dataset::<f64>()
-                    .shape([total])
-                    .create(EDDY_VISCOSITY)?,
-            );
+        let mut sets = Vec::new();
+        for c in data.columns() {
+            sets.push(match c {
+                Column::Rows(name, _) => {
+                    file.new_dataset::<f64>().shape([total, dim]).create(name)?
+                }
+                Column::F64(name, _) => file.new_dataset::<f64>().shape([total]).create(name)?,
+                Column::U8(name, _) => file.new_dataset::<u8>().shape([total]).create(name)?,
+                Column::I64(name, _) => file.new_dataset::<i64>().shape([total]).create(name)?,
+            });
         }
         file.new_attr::<f64>()
             .create("time")?
@@ -356,18 +371,15 @@ fn write_local(
 ) -> Result<()> {
     let rows = layout.offset..layout.offset + layout.n_local;
     let write = || -> hdf5::Result<()> {
-        write_rows(&sets[0], data.position, data.dim, rows.clone())?;
-        write_rows(&sets[1], data.velocity, data.dim, rows.clone())?;
-        write_column(&sets[2], data.pressure, rows.clone())?;
-        write_column(&sets[3], data.number_density, rows.clone())?;
-        write_column(&sets[4], data.kind, rows.clone())?;
-        write_column(&sets[5], data.free_surface, rows.clone())?;
-        let id: Vec<i64> = data.id.iter().map(|&v| v as i64).collect();
-        write_column(&sets[6], &id, rows.clone())?;
-        match data.eddy_viscosity {
-            Some(nu_t) => write_column(&sets[7], nu_t, rows.clone()),
-            None => Ok(()),
+        for (ds, c) in sets.iter().zip(data.columns()) {
+            match c {
+                Column::Rows(_, v) => write_rows(ds, v, data.dim, rows.clone())?,
+                Column::F64(_, v) => write_column(ds, v, rows.clone())?,
+                Column::U8(_, v) => write_column(ds, v, rows.clone())?,
+                Column::I64(_, v) => write_column(ds, &v, rows.clone())?,
+            }
         }
+        Ok(())
     };
     write().map_err(h5_err(tmp))
 }
@@ -454,21 +466,30 @@ pub fn read_snapshot(path: &Path) -> Result<SnapshotOwned> {
     };
     let raw_f64 = |ds: hdf5::Dataset| ds.read_raw::<f64>().map_err(err());
     let raw_u8 = |ds: hdf5::Dataset| ds.read_raw::<u8>().map_err(err());
+    let present = |name: &str| file.link_exists(name);
+    let opt_f64 = |name: &str, shape: Vec<usize>| -> Result<Option<Vec<f64>>> {
+        if present(name) {
+            Ok(Some(raw_f64(read(name, shape)?)?))
+        } else {
+            Ok(None)
+        }
+    };
     Ok(SnapshotOwned {
         time_s,
         step,
         dim,
         n_particles,
         position: raw_f64(read("position", vec![n, dim])?)?,
-        velocity: raw_f64(read("velocity", vec![n, dim])?)?,
-        pressure: raw_f64(read("pressure", vec![n])?)?,
-        number_density: raw_f64(read("number_density", vec![n])?)?,
+        velocity: opt_f64("velocity", vec![n, dim])?,
+        pressure: opt_f64("pressure", vec![n])?,
+        number_density: opt_f64("number_density", vec![n])?,
         kind: raw_u8(read("kind", vec![n])?)?,
-        free_surface: raw_u8(read("free_surface", vec![n])?)?,
-        eddy_viscosity: match file.dataset(EDDY_VISCOSITY) {
-            Ok(_) => Some(raw_f64(read(EDDY_VISCOSITY, vec![n])?)?),
-            Err(_) => None,
+        free_surface: if present("free_surface") {
+            Some(raw_u8(read("free_surface", vec![n])?)?)
+        } else {
+            None
         },
+        eddy_viscosity: opt_f64(EDDY_VISCOSITY, vec![n])?,
         id: read("id", vec![n])?
             .read_raw::<i64>()
             .map_err(err())?

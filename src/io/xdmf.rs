@@ -19,6 +19,9 @@ pub struct XdmfEntry {
     pub dim: usize,
     /// The snapshot holds the SPS eddy viscosity (`fluid.turbulence = "sps"`).
     pub eddy_viscosity: bool,
+    /// Fields the snapshot leaves out (`output.fields`): velocity, pressure, number_density or
+    /// free_surface.
+    pub omitted: Vec<String>,
 }
 
 /// Escapes the characters that are special in XML text and attributes.
@@ -107,7 +110,10 @@ pub fn xdmf_text_status(path: &Path, entries: &[XdmfEntry], complete: bool) -> R
         let eddy = e
             .eddy_viscosity
             .then_some(("eddy_viscosity", "Scalar", "Float", 8, false));
-        for (name, kind, number, precision, vector) in ATTRIBUTES.into_iter().chain(eddy) {
+        let held = ATTRIBUTES
+            .into_iter()
+            .filter(|a| !e.omitted.iter().any(|o| o == a.0));
+        for (name, kind, number, precision, vector) in held.chain(eddy) {
             let dims = if vector {
                 format!("{n} {d}")
             } else {

@@ -106,8 +106,8 @@ impl Cells {
         self.sorted.clear();
         self.sorted.resize(self.cell_start[nc] as usize, 0);
         let mut fill: Vec<u32> = self.cell_start[..nc].to_vec();
-        // In key order when there is one: each cell's run is then sorted, and a list gathered from
-        // the cells is a few sorted runs, which the sort merges.
+        // In key order when there is one, so each cell's run is sorted and a list reaches its sort
+        // partly ordered (the lists are the same either way).
         let mut place = |i: usize| {
             let c = cell_of[i];
             if c != u32::MAX {

@@ -55,20 +55,15 @@ fn check_data_item(dir: &Path, item: roxmltree::Node, expect_dims: &[usize]) -> 
     file.to_string()
 }
 
-/// The fields of a snapshot's point data (all but the position, which is the geometry).
-const ALL: [&str; 6] = [
-    "velocity",
-    "pressure",
-    "number_density",
-    "kind",
-    "free_surface",
-    "id",
-];
+/// The fields of a snapshot's point data: all but the position, which is the geometry.
+fn all_fields() -> Vec<&'static str> {
+    mps_petsc::config::case::SNAPSHOT_FIELDS[1..].to_vec()
+}
 
 /// A run with `output.fields` set to the position and `fields` (all by default) on `np` ranks: the
 /// index lists exactly those fields, and each matches its snapshot.
 fn check_run(np: usize, fields: &[&str]) {
-    let tag = if fields.len() == ALL.len() {
+    let tag = if fields.len() == all_fields().len() {
         ""
     } else {
         "_subset"
@@ -154,7 +149,7 @@ fn check_run(np: usize, fields: &[&str]) {
         want.sort();
         assert_eq!(names, want, "point data");
         let h5 = hdf5::File::open(dir.join(&file)).unwrap();
-        for field in ALL.iter().filter(|f| !fields.contains(f)) {
+        for field in all_fields().iter().filter(|f| !fields.contains(f)) {
             assert!(!h5.link_exists(field), "{file} holds {field}, left out");
         }
         let t_file: f64 = h5.attr("time").unwrap().read_scalar().unwrap();
@@ -181,12 +176,12 @@ fn check_run(np: usize, fields: &[&str]) {
 
 #[test]
 fn xdmf_index_matches_snapshots_one_rank() {
-    check_run(0, &ALL);
+    check_run(0, &all_fields());
 }
 
 #[test]
 fn xdmf_index_matches_snapshots_two_ranks() {
-    check_run(2, &ALL);
+    check_run(2, &all_fields());
 }
 
 /// `output.fields` with a subset: the snapshots and the index hold those fields alone.

@@ -1,28 +1,30 @@
-//! The corrector of docs/method.md ("Step"): u^(n+1) = u* - dt/rho <grad P^(n+1)>,
+//! The corrector of docs/method.md ("Step"): u^(n+1) = u* + dt (nu <lap u*> - <grad P^(n+1)> / rho),
 //! r^(n+1) = r* + dt (u^(n+1) - u*), then particle shifting if on; and the pressures the walls show the
 //! fluid: the extrapolated wall pressure and the fluid's moment on the walls.
 
 use crate::base::geometry::{Pose, Vec3};
 use crate::config::case::GradientModel;
-use crate::mps::operators::{gradient, kernel_of_r2, NearPairs};
+use crate::mps::operators::{gradient, kernel_of_r2, laplacian_sum_listed, NearPairs};
 use crate::mps::ppe_rows::PpeRole;
 use crate::mps::step::{Fluid, StepReport};
+use crate::mps::turbulence::pair_viscosity;
 use crate::particles::Kind;
 use crate::solver::stages::Timed;
 
 impl Fluid<'_> {
-    /// For each owned fluid particle, with every gradient evaluated at r* (the velocities are stored
-    /// first, the positions move after): u^(n+1)_i = u*_i - dt/rho <grad P>_i,
+    /// For each owned fluid particle, with every operator evaluated at r* (the velocities are stored
+    /// first, the positions move after): u^(n+1)_i = u*_i + dt (<nu lap u*>_i - <grad P>_i / rho),
     /// <grad P>_i = D/n0 sum_j (P_j - P_min,i)/r_ij^2 (r_j - r_i) W(r_ij) (Koshizuka, the default) or
     /// (P_j + P_i) in place of (P_j - P_min,i) (docs/method.md, "Pressure gradient"), or a corrected form
-    /// (docs/method.md, "Corrected gradient"); then
-    /// r^(n+1)_i = r*_i + dt (u^(n+1)_i - u*_i).
+    /// (docs/method.md, "Corrected gradient"), and the viscous term of [`Fluid::viscous_acceleration`];
+    /// then r^(n+1)_i = r*_i + dt (u^(n+1)_i - u*_i).
     pub(super) fn correct(&mut self, dt: f64, report: &mut StepReport) {
         let t_ops = Timed::start(&self.stages, |s| s.operators);
         let n_owned = self.p.n_owned;
         let prm = &self.params;
         let d_over_n0 = prm.dim as f64 / self.nd.n0;
         let rho = prm.density;
+        let mut pairs = NearPairs::default();
         for i in 0..n_owned {
             if self.p.kind[i] != Kind::Fluid {
                 continue;
@@ -33,7 +35,8 @@ impl Fluid<'_> {
                 m => m,
             };
             let grad = gradient(&self.p.pos, &self.p.pressure, i, js, ws, model, d_over_n0);
-            self.u_new[i] = self.ustar[i] - grad * (dt / rho);
+            let visc = self.viscous_acceleration(i, &mut pairs);
+            self.u_new[i] = self.ustar[i] + (visc - grad / rho) * dt;
         }
         for i in 0..n_owned {
             if self.p.kind[i] == Kind::Fluid {
@@ -43,6 +46,34 @@ impl Fluid<'_> {
             }
         }
         report.operators_s += t_ops.stop();
+    }
+
+    /// The viscous acceleration of fluid particle i at r*, from u*:
+    /// <nu lap u>_i = 2D/(n0 lambda0) sum_j nu_ij (u_j - u_i) W(r_ij) over the Laplacian radius
+    /// (docs/method.md, "Laplacian"), with nu_ij = nu, or the SPS pair viscosity of
+    /// crate::mps::turbulence. The walls' rigid velocities are in the sum (no slip). With one radius
+    /// for number density and Laplacian the pairs are those the number density kept, weights included;
+    /// otherwise they are found again at re_L (`pairs` is scratch space). Zero when nu = 0 and no SPS.
+    fn viscous_acceleration(&self, i: usize, pairs: &mut NearPairs) -> Vec3 {
+        let prm = &self.params;
+        if prm.viscosity == 0.0 && prm.sps_cs.is_none() {
+            return Vec3::zeros();
+        }
+        let (js, ws) = if self.lap.re == self.nd.re {
+            self.near.of(i)
+        } else {
+            pairs.gather(&self.p.pos, &self.p.pos[i], self.nbrs.of(i), self.lap.re);
+            (pairs.j(), pairs.w())
+        };
+        let lapf = self.lap.laplacian_factor(prm.dim);
+        let vel = &self.p.vel;
+        match prm.sps_cs {
+            Some(_) => {
+                let nu_ij = pair_viscosity(&self.p.kind, &self.nu_t, prm.viscosity, i);
+                laplacian_sum_listed(vel, i, js, ws, nu_ij) * lapf
+            }
+            None => laplacian_sum_listed(vel, i, js, ws, |_| 1.0) * (prm.viscosity * lapf),
+        }
     }
 
     /// Whether i or one of its neighbours `js` is a free-surface (Dirichlet) fluid particle or a wall:

@@ -343,7 +343,7 @@ pub fn correction_matrix(
 
 /// sum_j (u_j - u_i) W(r_ij) over the neighbours `nbrs` of i within `re`: the Laplacian
 /// <lap u>_i = 2D/(n0 lambda0) times this sum (Koshizuka & Oka; docs/method.md, "Laplacian"), the
-/// viscous term of the predictor. `pairs` is scratch space.
+/// viscous term of the step. `pairs` is scratch space.
 pub fn laplacian_sum(
     pos: &[Vec3],
     u: &[Vec3],
@@ -366,10 +366,22 @@ pub fn laplacian_sum_weighted(
     pairs: &mut NearPairs,
     c: impl Fn(usize) -> f64,
 ) -> Vec3 {
-    let ui = u[i];
     pairs.gather(pos, &pos[i], nbrs, re);
+    laplacian_sum_listed(u, i, pairs.j(), pairs.w(), c)
+}
+
+/// [`laplacian_sum_weighted`] over pairs already found: i's neighbours `js` with their weights `ws`
+/// (the pairs with W = 0 add nothing).
+pub fn laplacian_sum_listed(
+    u: &[Vec3],
+    i: usize,
+    js: &[u32],
+    ws: &[f64],
+    c: impl Fn(usize) -> f64,
+) -> Vec3 {
+    let ui = u[i];
     let mut s = Vec3::zeros();
-    for (&j, &w) in pairs.j().iter().zip(pairs.w()) {
+    for (&j, &w) in js.iter().zip(ws) {
         if w > 0.0 {
             let j = j as usize;
             s += (u[j] - ui) * (w * c(j));

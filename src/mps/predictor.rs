@@ -1,21 +1,18 @@
-//! The predictor of docs/method.md ("Step"), the explicit half of the step:
-//! u* = u^n + dt (nu <lap u^n> + g) (with the SPS model, the pairwise eddy viscosity of
-//! crate::mps::turbulence in place of nu), then r* = r^n + dt u*, with the walls moved rigidly to the new pose.
+//! The predictor of docs/method.md ("Step"), the explicit half of the step: u* = u^n + dt g (with the
+//! 2D side walls' shear), then r* = r^n + dt u*, with the walls moved rigidly to the new pose. The
+//! viscous term is taken at r* with the pressure, in the corrector (crate::mps::corrector), over the
+//! pairs the number density found there.
 
 use crate::base::geometry::{Pose, Vec3};
-use crate::mps::operators::{laplacian_sum, NearPairs};
 use crate::mps::step::{Fluid, StepError, StepReport};
-use crate::mps::turbulence::eddy_laplacian_sum;
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
 use crate::solver::stages::Timed;
 
 impl Fluid<'_> {
-    /// Viscosity and gravity at r^n, for each owned fluid particle:
-    /// u*_i = u^n_i + dt (nu <lap u>_i + g), <lap u>_i = 2D/(n0 lambda0) sum_j (u_j - u_i) W(r_ij) over
-    /// the Laplacian radius (docs/method.md, "Laplacian"). With the Stokes layers of the 2D side
-    /// walls the update goes through their shear instead; the moment of that shear about the roll axis,
-    /// which the tank reacts, is returned (N m).
+    /// Gravity for each owned fluid particle: u*_i = u^n_i + dt g. With the Stokes layers of the 2D
+    /// side walls the update goes through their shear instead; the moment of that shear about the roll
+    /// axis, which the tank reacts, is returned (N m).
     pub(super) fn predict(
         &mut self,
         dt: f64,
@@ -26,41 +23,18 @@ impl Fluid<'_> {
         let t_ops = Timed::start(&self.stages, |s| s.operators);
         let (n_local, n_owned) = (self.p.len(), self.p.n_owned);
         let prm = &self.params;
-        let gvec = Vec3::new(0.0, -prm.gravity, 0.0);
+        let acc = Vec3::new(0.0, -prm.gravity, 0.0);
         self.ustar.clear();
         self.ustar.extend_from_slice(&self.p.vel);
         self.u_old.clear();
         self.u_old.extend_from_slice(&self.p.vel);
         self.u_new.clear();
         self.u_new.resize(n_local, Vec3::zeros());
-        let lapf = self.lap.laplacian_factor(prm.dim);
         let mass = prm.mass();
         let mut q_side = 0.0;
-        let mut pairs = NearPairs::default();
         for i in 0..n_owned {
             if self.p.kind[i] != Kind::Fluid {
                 continue;
-            }
-            let mut acc = gvec;
-            let (pos, vel) = (&self.p.pos, &self.p.vel);
-            if prm.sps_cs.is_some() {
-                let (kind, nu_t) = (&self.p.kind, &self.nu_t);
-                let nbrs = self.nbrs.of(i);
-                let lu = eddy_laplacian_sum(
-                    pos,
-                    vel,
-                    kind,
-                    nu_t,
-                    prm.viscosity,
-                    i,
-                    nbrs,
-                    self.lap.re,
-                    &mut pairs,
-                );
-                acc += lu * lapf;
-            } else if prm.viscosity > 0.0 {
-                let lu = laplacian_sum(pos, vel, i, self.nbrs.of(i), self.lap.re, &mut pairs);
-                acc += lu * (prm.viscosity * lapf);
             }
             let u0 = self.ustar[i];
             self.ustar[i] = match &prm.side_walls {

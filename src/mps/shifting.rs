@@ -175,16 +175,33 @@ impl Fluid<'_> {
             surface: &self.surface,
             asymmetry: &self.asymmetry,
         };
+        // A pair closer than l_DS after the shift was closer than l_DS + 2 MAX_SHIFT l0 before it:
+        // those pairs, kept here in the order of the lists, are all the stabilisation has to visit.
+        let reach2 = self.params.ds_distance.map(|l_ds| {
+            let r = l_ds + 2.0 * MAX_SHIFT * c.l0;
+            r * r * (1.0 + 1e-9)
+        });
+        let close = &mut self.close;
+        close.start.clear();
+        close.start.push(0);
+        close.idx.clear();
         let mut pairs = NearPairs::default();
-        let moves: Vec<(Vec3, Vec3)> = (0..n_owned)
-            .map(|i| {
-                if f.kind[i] == Kind::Fluid {
-                    lind_shift_of(&f, &c, i, self.nbrs.of(i), &mut pairs)
-                } else {
-                    (Vec3::zeros(), Vec3::zeros())
+        let mut moves: Vec<(Vec3, Vec3)> = Vec::with_capacity(n_owned);
+        for i in 0..n_owned {
+            if f.kind[i] != Kind::Fluid {
+                moves.push((Vec3::zeros(), Vec3::zeros()));
+            } else {
+                moves.push(lind_shift_of(&f, &c, i, self.nbrs.of(i), &mut pairs));
+                if let Some(reach2) = reach2 {
+                    let near = pairs.j().iter().zip(pairs.r2());
+                    close
+                        .idx
+                        .extend(near.filter(|&(_, &r2)| r2 <= reach2).map(|(&j, _)| j));
                 }
-            })
-            .collect();
+            }
+            close.start.push(close.idx.len() as u32);
+        }
+        self.close_fresh = reach2.is_some();
         for (i, (dr, du)) in moves.into_iter().enumerate() {
             self.p.pos[i] += dr;
             self.p.vel[i] += du;

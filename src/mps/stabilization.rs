@@ -147,12 +147,19 @@ impl Fluid<'_> {
         };
         let (pos, kind, tank) = (&self.p.pos, &self.p.kind, &self.tank);
         let pose = self.pose.filter(|_| mirror);
+        // After the Lind shift its pass has found the pairs within reach; otherwise every candidate.
+        let lists = if self.close_fresh {
+            &self.close
+        } else {
+            &self.nbrs
+        };
+        self.close_fresh = false;
         let du: Vec<Vec3> = (0..n_owned)
             .map(|i| {
                 if kind[i] != Kind::Fluid {
                     return Vec3::zeros();
                 }
-                let mut du = ds_velocity_change(pos, kind, i, self.nbrs.of(i), &c);
+                let mut du = ds_velocity_change(pos, kind, i, lists.of(i), &c);
                 if let Some(pose) = &pose {
                     let body = ds_mirror_change(&pose.to_body(&pos[i]), tank, &c);
                     du += pose.vector_to_world(&body) * c.d_over_n0;

@@ -1,6 +1,6 @@
 //! The semi-implicit MPS step of docs/method.md:
-//! u* = u^n + dt (nu lap u^n + g); r* = r^n + dt u*; number density, free surface and PPE at r*;
-//! u^(n+1) = u* - dt/rho <grad P^(n+1)>; r^(n+1) = r* + dt (u^(n+1) - u*).
+//! u* = u^n + dt g; r* = r^n + dt u*; number density, free surface and PPE at r*;
+//! u^(n+1) = u* + dt (nu <lap u*> - <grad P^(n+1)> / rho); r^(n+1) = r* + dt (u^(n+1) - u*).
 //!
 //! Walls and dummies move rigidly with the tank pose handed in by the caller; the fluid sees their
 //! velocities in the viscous and divergence terms.
@@ -309,6 +309,10 @@ pub struct Fluid<'p> {
     /// what it saves: -mps_no_scene_skip).
     pub skip_far_walls: bool,
     pub(super) nbrs: NeighborList,
+    /// The pairs the dynamic stabilisation can reach after the Lind shift, found by the shift's pass
+    /// (crate::mps::shifting); fresh from the shift to the stabilisation of the same step.
+    pub(super) close: NeighborList,
+    pub(super) close_fresh: bool,
     /// Fluid neighbours of the owned first-layer wall particles within re_lap + l0/2 + skin: the wall
     /// moment interpolates the pressure l0/2 from them, on the wall surface.
     pub(super) face_nbrs: NeighborList,
@@ -373,6 +377,8 @@ impl<'p> Fluid<'p> {
             reorder_every: 0,
             skip_far_walls: true,
             nbrs: NeighborList::default(),
+            close: NeighborList::default(),
+            close_fresh: false,
             face_nbrs: NeighborList::default(),
             verlet: Verlet::new(n.list_rebuild),
             near: WeightedList::default(),
@@ -551,7 +557,7 @@ impl<'p> Fluid<'p> {
         // At r^n: ownership, ghosts, neighbour lists (kept from an earlier step while they still hold).
         self.lists_at_rn(domain, dt, pose_old, step, &mut report)?;
         let l_start = self.angular_momentum(pose_new);
-        // Predictor: the eddy viscosity, u*, then r* (walls to the new pose).
+        // Predictor: the eddy viscosity at r^n, u* (gravity), then r* (walls to the new pose).
         self.eddy_viscosity(domain)?;
         let q_side = self.predict(dt, pose_old, pose_new, &mut report);
         self.advance_to_rstar(domain, dt, pose_new, &mut report)?;
@@ -567,7 +573,7 @@ impl<'p> Fluid<'p> {
         report.ppe = self.solve(domain, step, time)?;
         self.set_pressure(domain, &mut report)?;
         let q_walls = self.wall_moment(pose_new);
-        // Corrector: u^(n+1), r^(n+1), shifting.
+        // Corrector: u^(n+1) (viscosity and pressure at r*), r^(n+1), shifting.
         self.correct(dt, &mut report);
         self.shift();
         self.lind_shift(domain, dt, &mut report)?;

@@ -1,7 +1,7 @@
 //! The sub-particle-scale (SPS) turbulence model (Gotoh, Shibahara & Sakai 2001; Gotoh & Sakai 2006;
 //! docs/method.md, "Sub-particle-scale turbulence"): a Smagorinsky eddy viscosity
 //! nu_t = (Cs l0)^2 |S|, |S| = sqrt(2 S:S), with S the symmetric part of the particle velocity
-//! gradient at r^n, added to the molecular viscosity of the predictor's viscous term.
+//! gradient at r^n, added to the molecular viscosity of the corrector's viscous term (taken at r*).
 //!
 //! The viscous term takes one viscosity per pair, nu_ij = nu + (nu_t,i + nu_t,j) / 2, so the force of
 //! j on i is minus the force of i on j and the fluid's momentum is kept pair by pair. It is the
@@ -50,10 +50,26 @@ pub fn strain_rate(g: &Matrix3<f64>) -> f64 {
     (2.0 * s.norm_squared()).sqrt()
 }
 
-/// sum_j nu_ij (u_j - u_i) W(r_ij) over the candidates `nbrs` within `re`, with
-/// nu_ij = nu + (nu_t,i + nu_t,j) / 2 for a fluid j and nu + nu_t,i for a boundary j (the wall moves
-/// rigidly and carries no eddy viscosity of its own). Times 2D/(n0 lambda0) it is the viscous
-/// acceleration. `pairs` is scratch space.
+/// The pair viscosity nu_ij = nu + (nu_t,i + nu_t,j) / 2 for a fluid j and nu + nu_t,i for a boundary
+/// j (the wall moves rigidly and carries no eddy viscosity of its own), as a function of j.
+pub fn pair_viscosity<'a>(
+    kind: &'a [Kind],
+    nu_t: &'a [f64],
+    nu: f64,
+    i: usize,
+) -> impl Fn(usize) -> f64 + 'a {
+    move |j| {
+        let nu_j = if kind[j] == Kind::Fluid {
+            nu_t[j]
+        } else {
+            nu_t[i]
+        };
+        nu + 0.5 * (nu_t[i] + nu_j)
+    }
+}
+
+/// sum_j nu_ij (u_j - u_i) W(r_ij) over the candidates `nbrs` within `re`, with the
+/// [`pair_viscosity`]. Times 2D/(n0 lambda0) it is the viscous acceleration. `pairs` is scratch space.
 #[allow(clippy::too_many_arguments)]
 pub fn eddy_laplacian_sum(
     pos: &[Vec3],
@@ -66,15 +82,15 @@ pub fn eddy_laplacian_sum(
     re: f64,
     pairs: &mut NearPairs,
 ) -> Vec3 {
-    let nu_ij = |j: usize| {
-        let nu_j = if kind[j] == Kind::Fluid {
-            nu_t[j]
-        } else {
-            nu_t[i]
-        };
-        nu + 0.5 * (nu_t[i] + nu_j)
-    };
-    laplacian_sum_weighted(pos, vel, i, nbrs, re, pairs, nu_ij)
+    laplacian_sum_weighted(
+        pos,
+        vel,
+        i,
+        nbrs,
+        re,
+        pairs,
+        pair_viscosity(kind, nu_t, nu, i),
+    )
 }
 
 impl Fluid<'_> {

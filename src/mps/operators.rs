@@ -39,14 +39,15 @@ pub fn clearly_beyond(r2: f64, r: f64) -> bool {
 /// The candidates of one particle that are not clearly beyond a radius, in their order, with r_ij^2
 /// and W(r_ij): scratch space reused from particle to particle. The distances are taken in one pass
 /// without a branch and the kernel in a second over contiguous r^2, which the compiler vectorises (the
-/// square root and the division are the cost of a pair); W is [`kernel_of_r2`] to the bit. r_ij itself
-/// is not kept: its consumers take it again from positions the first pass brought into cache, cheaper
-/// than storing it.
+/// square root and the division are the cost of a pair); W is [`kernel_of_r2`] to the bit. |r_ij| is
+/// kept, so W/r takes no second square root. The vector r_ij is not kept: its consumers take it again
+/// from positions the first pass brought into cache, cheaper than storing it.
 #[derive(Debug, Default, Clone)]
 pub struct NearPairs {
     len: usize,
     j: Vec<u32>,
     r2: Vec<f64>,
+    r: Vec<f64>,
     w: Vec<f64>,
     quotient: Vec<f64>,
 }
@@ -71,6 +72,7 @@ impl NearPairs {
         if self.j.len() < n {
             self.j.resize(n, 0);
             self.r2.resize(n, 0.0);
+            self.r.resize(n, 0.0);
             self.w.resize(n, 0.0);
             self.quotient.resize(n, 0.0);
         }
@@ -84,8 +86,11 @@ impl NearPairs {
             m += usize::from(!clearly_beyond(r2, support));
         }
         self.len = m;
-        for (w, &r2) in self.w[..m].iter_mut().zip(&self.r2[..m]) {
-            *w = weight(r2.sqrt());
+        // r is kept: W/r then needs no second square root.
+        let wr = self.w[..m].iter_mut().zip(&mut self.r[..m]);
+        for ((w, r), &r2) in wr.zip(&self.r2[..m]) {
+            *r = r2.sqrt();
+            *w = weight(*r);
         }
     }
 
@@ -116,8 +121,8 @@ impl NearPairs {
     pub fn set_w_over_r(&mut self) {
         let m = self.len;
         let q = self.quotient[..m].iter_mut().zip(&self.w[..m]);
-        for ((q, &w), &r2) in q.zip(&self.r2[..m]) {
-            *q = w / r2.sqrt();
+        for ((q, &w), &r) in q.zip(&self.r[..m]) {
+            *q = w / r;
         }
     }
 

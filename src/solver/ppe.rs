@@ -48,17 +48,11 @@ impl PpeSystem {
     }
 
     /// Appends one row; `entries` are (global column, value).
-    pub fn push_row(
-        &mut self,
-        entries: impl Iterator<Item = (PetscInt, f64)>,
-        rhs: f64,
-        guess: f64,
-    ) {
+    pub fn push_row(&mut self, entries: &[(PetscInt, f64)], rhs: f64, guess: f64) {
         let start = self.cols.len();
-        for (c, v) in entries {
-            self.cols.push(c);
-            self.vals.push(v);
-        }
+        // From a slice the two extends reserve once and copy without a capacity check per entry.
+        self.cols.extend(entries.iter().map(|e| e.0));
+        self.vals.extend(entries.iter().map(|e| e.1));
         // Sorted columns let PETSc append instead of searching and shifting (MAT_SORTED_FULL).
         let (cols, vals) = (&mut self.cols[start..], &mut self.vals[start..]);
         if !cols.is_sorted() {

@@ -124,7 +124,16 @@ enum Assembly {
     Coo,
     /// A new exactly preallocated matrix every solve, rows inserted with MatSetValues.
     Insert,
+    /// The upper triangle alone (SBAIJ), a new matrix when the pattern changes.
+    Upper,
+    /// Jacobi's default: `Upper` for a new pattern when the last one served at least
+    /// [`LONG_PATTERN`] solves, `Split` otherwise. Building the upper form costs several solves'
+    /// saving, so it pays only on patterns that last.
+    Auto,
 }
+
+/// Solves a pattern must have served for [`Assembly::Auto`] to build the next one in the upper form.
+const LONG_PATTERN: u64 = 4;
 
 pub struct PpeSolver<'p> {
     petsc: &'p Petsc<'p>,
@@ -135,6 +144,8 @@ pub struct PpeSolver<'p> {
     dump: Option<DumpPlan>,
     solves: u64,
     method: Assembly,
+    /// Solves the current matrix has served.
+    pattern_life: u64,
     /// The operator and vectors of the last solve, kept for the next one.
     current: Option<Operator<'p>>,
     /// Arrays of the matrix before the current one, recycled for the next new pattern.
@@ -148,6 +159,8 @@ pub struct PpeSolver<'p> {
 /// A matrix with its right-hand side and solution vectors, all laid out by the same row counts.
 struct Operator<'p> {
     matrix: Matrix<'p>,
+    /// How the matrix was built (never `Auto`).
+    method: Assembly,
     b: Vector<'p>,
     x: Vector<'p>,
     /// COO only: the pattern the matrix was preallocated with.
@@ -201,13 +214,22 @@ impl<'p> PpeSolver<'p> {
             ..KspSettings::default()
         };
         let ksp = Ksp::new(petsc, comm, &settings)?;
+        // Jacobi reads the matrix only through its diagonal and products, so the upper triangle
+        // serves it at half the traffic of a product (docs/performance.md, "The PPE matrix by its
+        // upper triangle"); BoomerAMG and the others take the full AIJ form.
+        let jacobi = ksp.types()?.1 == "jacobi";
         let method = match petsc.option_value("-mps_ppe_assembly")?.as_deref() {
+            None if jacobi => Assembly::Auto,
             None | Some("split") => Assembly::Split,
             Some("coo") => Assembly::Coo,
             Some("insert") => Assembly::Insert,
+            Some("upper") => Assembly::Upper,
+            Some("auto") => Assembly::Auto,
             Some(other) => {
                 return Err(PetscError::Usage {
-                    message: format!("-mps_ppe_assembly {other}: expected split, coo or insert"),
+                    message: format!(
+                        "-mps_ppe_assembly {other}: expected split, coo, insert, upper or auto"
+                    ),
                 }
                 .into())
             }
@@ -244,6 +266,7 @@ impl<'p> PpeSolver<'p> {
             dump,
             solves: 0,
             method,
+            pattern_life: 0,
             current: None,
             spare: None,
             retired: None,
@@ -266,9 +289,10 @@ impl<'p> PpeSolver<'p> {
         &mut self,
         comm: &SimpleCommunicator,
         sys: &PpeSystem,
+        method: Assembly,
     ) -> Result<(Matrix<'p>, f64), PpeError> {
         let n = sys.rows();
-        match self.method {
+        match method {
             Assembly::Split => {
                 let mut csr = self.spare.take().unwrap_or_default();
                 csr.reset(sys.first_row, n, sys.global_rows, sys.cols.len());
@@ -278,12 +302,17 @@ impl<'p> PpeSolver<'p> {
                 }
                 Ok((Matrix::from_split_csr(self.petsc, comm, csr)?, 0.0))
             }
+            Assembly::Upper => Ok((
+                Matrix::from_upper_csr(self.petsc, comm, &sys.row_start, &sys.cols, &sys.vals)?,
+                0.0,
+            )),
             Assembly::Coo => {
                 let mut m = Matrix::new_coo(self.petsc, comm, n)?;
                 preallocate_coo(&mut m, sys)?;
                 m.set_values_coo(&sys.vals)?;
                 Ok((m, 0.0))
             }
+            Assembly::Auto => unreachable!("resolved by PpeSolver::new_pattern_method"),
             Assembly::Insert => {
                 let lo = sys.first_row as PetscInt;
                 let hi = (sys.first_row + n) as PetscInt;
@@ -314,6 +343,16 @@ impl<'p> PpeSolver<'p> {
         }
     }
 
+    /// How a new pattern is built: the configured method, with [`Assembly::Auto`] resolved by the
+    /// life of the pattern it replaces (the same on every rank: patterns change collectively).
+    fn new_pattern_method(&self) -> Assembly {
+        match self.method {
+            Assembly::Auto if self.pattern_life >= LONG_PATTERN => Assembly::Upper,
+            Assembly::Auto => Assembly::Split,
+            m => m,
+        }
+    }
+
     /// Assembles and solves; writes the solution of this rank's rows into `solution`.
     pub fn solve(
         &mut self,
@@ -329,11 +368,15 @@ impl<'p> PpeSolver<'p> {
         // count on some rank (a new layout: matrix and vectors are rebuilt).
         let local = match self.current.as_mut() {
             Some(op) if op.b.local_len() == n => {
-                let same = match self.method {
+                let same = match op.method {
                     // Compares and, when equal, writes the values in the same pass.
                     Assembly::Split => op.matrix.refill_split(&sys.row_start, &sys.cols, &sys.vals),
                     Assembly::Coo => op.row_start == sys.row_start && op.cols == sys.cols,
-                    Assembly::Insert => false,
+                    Assembly::Upper => {
+                        op.matrix
+                            .refill_upper(&sys.row_start, &sys.cols, &sys.vals)?
+                    }
+                    Assembly::Insert | Assembly::Auto => false,
                 };
                 u8::from(!same)
             }
@@ -348,7 +391,7 @@ impl<'p> PpeSolver<'p> {
         let mut mallocs = 0.0;
         match (change, self.current.take()) {
             (0, Some(mut op)) => {
-                match self.method {
+                match op.method {
                     Assembly::Coo => op.matrix.set_values_coo(&sys.vals)?,
                     // The values are in place; the assembly tells PETSc (and so the preconditioner).
                     _ => op.matrix.assemble()?,
@@ -356,7 +399,7 @@ impl<'p> PpeSolver<'p> {
                 self.pattern_reused += 1;
                 self.current = Some(op);
             }
-            (1, Some(mut op)) if self.method == Assembly::Coo => {
+            (1, Some(mut op)) if op.method == Assembly::Coo => {
                 // The same matrix takes the new pattern; PETSc rebuilds its blocks and scatter.
                 preallocate_coo(&mut op.matrix, sys)?;
                 op.matrix.set_values_coo(&sys.vals)?;
@@ -365,7 +408,9 @@ impl<'p> PpeSolver<'p> {
                 self.current = Some(op);
             }
             (change, old) => {
-                let (matrix, m) = self.build_matrix(comm, sys)?;
+                let method = self.new_pattern_method();
+                self.pattern_life = 0;
+                let (matrix, m) = self.build_matrix(comm, sys, method)?;
                 mallocs = m;
                 let (b, x) = match old {
                     Some(op) if change == 1 => {
@@ -381,13 +426,14 @@ impl<'p> PpeSolver<'p> {
                         )
                     }
                 };
-                let (row_start, cols) = if self.method == Assembly::Coo {
+                let (row_start, cols) = if method == Assembly::Coo {
                     (sys.row_start.clone(), sys.cols.clone())
                 } else {
                     (vec![], vec![])
                 };
                 self.current = Some(Operator {
                     matrix,
+                    method,
                     b,
                     x,
                     row_start,
@@ -395,6 +441,7 @@ impl<'p> PpeSolver<'p> {
                 });
             }
         }
+        self.pattern_life += 1;
         let op = self.current.as_mut().expect("an operator was just set");
         op.b.copy_from(&sys.rhs)?;
         op.x.copy_from(&sys.guess)?;

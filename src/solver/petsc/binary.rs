@@ -19,7 +19,22 @@ impl<'p> Matrix<'p> {
         let mut viewer =
             open_binary_viewer(comm.as_raw(), path, sys::PetscFileMode::FILE_MODE_WRITE)?;
         unsafe {
-            let mut r = check(sys::MatView(self.raw, viewer));
+            // The upper-triangle form would be written as a triangle; the file holds the full matrix.
+            let mut full: sys::Mat = std::ptr::null_mut();
+            let mut r = if self.upper.is_some() {
+                check(sys::MatConvert(
+                    self.raw,
+                    sys::MATAIJ.as_ptr().cast(),
+                    sys::MatReuse::MAT_INITIAL_MATRIX,
+                    &mut full,
+                ))
+                .and_then(|_| check(sys::MatView(full, viewer)))
+            } else {
+                check(sys::MatView(self.raw, viewer))
+            };
+            if !full.is_null() {
+                sys::MatDestroy(&mut full);
+            }
             for v in vectors {
                 r = r.and_then(|_| check(sys::VecView(v.raw, viewer)));
             }
@@ -74,13 +89,15 @@ impl<'p> BinaryReader<'p> {
         })
     }
 
-    /// The next object as an AIJ matrix, rows split by PETSc's default layout.
+    /// The next object as an AIJ matrix (or the type of `-mat_type`), rows split by PETSc's default
+    /// layout.
     pub fn matrix(&mut self) -> PetscResult<Matrix<'p>> {
         let mut raw: sys::Mat = std::ptr::null_mut();
         let (mut m, mut n): (PetscInt, PetscInt) = (0, 0);
         unsafe {
             check(sys::MatCreate(self.comm, &mut raw))?;
             let r = check(sys::MatSetType(raw, sys::MATAIJ.as_ptr().cast()))
+                .and_then(|_| check(sys::MatSetFromOptions(raw)))
                 .and_then(|_| check(sys::MatLoad(raw, self.viewer)))
                 .and_then(|_| check(sys::MatGetLocalSize(raw, &mut m, &mut n)));
             if let Err(e) = r {
@@ -93,6 +110,7 @@ impl<'p> BinaryReader<'p> {
             local_rows: m as usize,
             split: None,
             coo_len: None,
+            upper: None,
             _petsc: PhantomData,
         })
     }

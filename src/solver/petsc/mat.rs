@@ -1,10 +1,11 @@
 //! Distributed AIJ matrices: built from this rank's rows split the way PETSc stores them
 //! ([`SplitCsr`], no insertion), through coordinate (COO) assembly, or by row insertion into an exact
-//! preallocation.
+//! preallocation; and the upper-triangle (SBAIJ) form of a symmetric one (`upper`).
 
 use super::error::{check, PetscError, PetscResult};
 pub use super::split_csr::SplitCsr;
 use super::split_csr::{for_each_stretch, SplitStorage, Stretch};
+use super::upper::UpperPattern;
 use super::vector::Vector;
 use super::{sys, Petsc, PetscInt};
 use mpi::traits::{AsRaw, Communicator, CommunicatorCollectives};
@@ -19,6 +20,8 @@ pub struct Matrix<'p> {
     pub(super) split: Option<SplitStorage>,
     /// Entries given to [`Matrix::preallocate_coo`], so a value array of another length is refused.
     pub(super) coo_len: Option<usize>,
+    /// The pattern of a matrix built by [`Matrix::from_upper_csr`], for refilling it in place.
+    pub(super) upper: Option<UpperPattern>,
     pub(super) _petsc: PhantomData<&'p Petsc<'p>>,
 }
 
@@ -67,6 +70,7 @@ impl<'p> Matrix<'p> {
             local_rows: diag_counts.len(),
             split: None,
             coo_len: None,
+            upper: None,
             _petsc: PhantomData,
         };
         unsafe {
@@ -168,6 +172,7 @@ impl<'p> Matrix<'p> {
                 off_cols_global,
             }),
             coo_len: None,
+            upper: None,
             _petsc: PhantomData,
         };
         // Every entry is local, so a later assembly (after a refill) needs no stash exchange: with this
@@ -303,6 +308,7 @@ impl<'p> Matrix<'p> {
             local_rows,
             split: None,
             coo_len: None,
+            upper: None,
             _petsc: PhantomData,
         };
         // Rows are this rank's own, so MatSetValuesCOO's assembly needs no stash exchange.

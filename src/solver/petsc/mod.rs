@@ -8,6 +8,7 @@ mod ksp;
 mod mat;
 mod split_csr;
 pub(crate) mod sys;
+mod upper;
 mod vector;
 
 pub use binary::BinaryReader;

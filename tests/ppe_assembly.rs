@@ -8,8 +8,8 @@
 //! hence every iterate of CG are the same floating-point operations. Any difference in a stored value,
 //! its position, or a stale value left from the previous step changes the series in the last digits.
 //!
-//! The upper-triangle form (`upper`, SBAIJ, refilled in place; `auto`, Jacobi's default, builds it for
-//! patterns that last) multiplies in another order, so its run
+//! The upper-triangle form (`upper`, SBAIJ, Jacobi's default, refilled in place) multiplies in another
+//! order, so its run
 //! matches the split one to round-off instead: 1e-10 of each column's scale, where the two differ by
 //! 1e-14 at most over these 80 steps and one stale or misplaced value moves a pressure, and with it
 //! the series, by far more.
@@ -118,19 +118,16 @@ fn largest_difference(a: &[Vec<(String, String)>], b: &[Vec<(String, String)>]) 
 fn upper_triangle_matrix_gives_the_split_run_to_round_off() {
     for np in [0, 2] {
         let (split, _) = run(np, "split");
-        // `auto` switches between the two forms as the pattern's life changes.
-        for method in ["upper", "auto"] {
-            let (kept, reused) = run(np, method);
-            assert!(
-                reused > 0.0 && reused < 100.0,
-                "{method} on {np} ranks: {reused}% reused, so refill and rebuild are not both tested"
-            );
-            assert_eq!(kept.len(), split.len(), "{method} on {np} ranks: rows");
-            let (d, column) = largest_difference(&split, &kept);
-            assert!(
-                d < 1e-10,
-                "{method} on {np} ranks: {column} differs from split by {d:e} of its scale"
-            );
-        }
+        let (upper, reused) = run(np, "upper");
+        assert!(
+            reused > 0.0 && reused < 100.0,
+            "upper on {np} ranks: {reused}% reused, so refill and rebuild are not both tested"
+        );
+        assert_eq!(upper.len(), split.len(), "upper on {np} ranks: rows");
+        let (d, column) = largest_difference(&split, &upper);
+        assert!(
+            d < 1e-10,
+            "upper on {np} ranks: {column} differs from split by {d:e} of its scale"
+        );
     }
 }

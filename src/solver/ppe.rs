@@ -124,16 +124,10 @@ enum Assembly {
     Coo,
     /// A new exactly preallocated matrix every solve, rows inserted with MatSetValues.
     Insert,
-    /// The upper triangle alone (SBAIJ), a new matrix when the pattern changes.
+    /// The upper triangle alone (SBAIJ), Jacobi's default: a new matrix when the pattern changes,
+    /// refilled in place otherwise.
     Upper,
-    /// Jacobi's default: `Upper` for a new pattern when the last one served at least
-    /// [`LONG_PATTERN`] solves, `Split` otherwise. Building the upper form costs several solves'
-    /// saving, so it pays only on patterns that last.
-    Auto,
 }
-
-/// Solves a pattern must have served for [`Assembly::Auto`] to build the next one in the upper form.
-const LONG_PATTERN: u64 = 4;
 
 pub struct PpeSolver<'p> {
     petsc: &'p Petsc<'p>,
@@ -144,8 +138,6 @@ pub struct PpeSolver<'p> {
     dump: Option<DumpPlan>,
     solves: u64,
     method: Assembly,
-    /// Solves the current matrix has served.
-    pattern_life: u64,
     /// The operator and vectors of the last solve, kept for the next one.
     current: Option<Operator<'p>>,
     /// Arrays of the matrix before the current one, recycled for the next new pattern.
@@ -159,7 +151,7 @@ pub struct PpeSolver<'p> {
 /// A matrix with its right-hand side and solution vectors, all laid out by the same row counts.
 struct Operator<'p> {
     matrix: Matrix<'p>,
-    /// How the matrix was built (never `Auto`).
+    /// How the matrix was built.
     method: Assembly,
     b: Vector<'p>,
     x: Vector<'p>,
@@ -219,16 +211,15 @@ impl<'p> PpeSolver<'p> {
         // upper triangle"); BoomerAMG and the others take the full AIJ form.
         let jacobi = ksp.types()?.1 == "jacobi";
         let method = match petsc.option_value("-mps_ppe_assembly")?.as_deref() {
-            None if jacobi => Assembly::Auto,
+            None if jacobi => Assembly::Upper,
             None | Some("split") => Assembly::Split,
             Some("coo") => Assembly::Coo,
             Some("insert") => Assembly::Insert,
             Some("upper") => Assembly::Upper,
-            Some("auto") => Assembly::Auto,
             Some(other) => {
                 return Err(PetscError::Usage {
                     message: format!(
-                        "-mps_ppe_assembly {other}: expected split, coo, insert, upper or auto"
+                        "-mps_ppe_assembly {other}: expected split, coo, insert or upper"
                     ),
                 }
                 .into())
@@ -266,7 +257,6 @@ impl<'p> PpeSolver<'p> {
             dump,
             solves: 0,
             method,
-            pattern_life: 0,
             current: None,
             spare: None,
             retired: None,
@@ -303,7 +293,14 @@ impl<'p> PpeSolver<'p> {
                 Ok((Matrix::from_split_csr(self.petsc, comm, csr)?, 0.0))
             }
             Assembly::Upper => Ok((
-                Matrix::from_upper_csr(self.petsc, comm, &sys.row_start, &sys.cols, &sys.vals)?,
+                Matrix::from_upper_csr(
+                    self.petsc,
+                    comm,
+                    sys.first_row,
+                    &sys.row_start,
+                    &sys.cols,
+                    &sys.vals,
+                )?,
                 0.0,
             )),
             Assembly::Coo => {
@@ -312,7 +309,6 @@ impl<'p> PpeSolver<'p> {
                 m.set_values_coo(&sys.vals)?;
                 Ok((m, 0.0))
             }
-            Assembly::Auto => unreachable!("resolved by PpeSolver::new_pattern_method"),
             Assembly::Insert => {
                 let lo = sys.first_row as PetscInt;
                 let hi = (sys.first_row + n) as PetscInt;
@@ -343,16 +339,6 @@ impl<'p> PpeSolver<'p> {
         }
     }
 
-    /// How a new pattern is built: the configured method, with [`Assembly::Auto`] resolved by the
-    /// life of the pattern it replaces (the same on every rank: patterns change collectively).
-    fn new_pattern_method(&self) -> Assembly {
-        match self.method {
-            Assembly::Auto if self.pattern_life >= LONG_PATTERN => Assembly::Upper,
-            Assembly::Auto => Assembly::Split,
-            m => m,
-        }
-    }
-
     /// Assembles and solves; writes the solution of this rank's rows into `solution`.
     pub fn solve(
         &mut self,
@@ -376,7 +362,7 @@ impl<'p> PpeSolver<'p> {
                         op.matrix
                             .refill_upper(&sys.row_start, &sys.cols, &sys.vals)?
                     }
-                    Assembly::Insert | Assembly::Auto => false,
+                    Assembly::Insert => false,
                 };
                 u8::from(!same)
             }
@@ -408,8 +394,7 @@ impl<'p> PpeSolver<'p> {
                 self.current = Some(op);
             }
             (change, old) => {
-                let method = self.new_pattern_method();
-                self.pattern_life = 0;
+                let method = self.method;
                 let (matrix, m) = self.build_matrix(comm, sys, method)?;
                 mallocs = m;
                 let (b, x) = match old {
@@ -441,7 +426,6 @@ impl<'p> PpeSolver<'p> {
                 });
             }
         }
-        self.pattern_life += 1;
         let op = self.current.as_mut().expect("an operator was just set");
         op.b.copy_from(&sys.rhs)?;
         op.x.copy_from(&sys.guess)?;

@@ -8,7 +8,7 @@
 
 use crate::base::geometry::Vec3;
 use crate::mps::fault;
-use crate::mps::operators::{divergence, divergence_pair, NearPairs};
+use crate::mps::operators::{divergence, NearPairs};
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
@@ -118,24 +118,17 @@ pub fn build_row(
     lap: (&[u32], &[f64]),
     row: &mut Vec<(PetscInt, f64)>,
 ) -> f64 {
-    // With one radius for both, the divergence's pairs are the Laplacian's: one pass takes both sums.
-    let fused = std::ptr::eq(near.0, lap.0) && std::ptr::eq(near.1, lap.1);
-    let (pi, ui) = (d.pos[i], d.vel[i]);
-    let mut div_sum = 0.0;
+    let div = divergence(d.pos, d.vel, i, near.0, near.1, c.d_over_n0);
     let mut diag = c.kc;
     let mut known = 0.0;
     row.clear();
     row.push((d.code[i], 0.0));
     for (&j, &wl) in lap.0.iter().zip(lap.1) {
         let j = j as usize;
-        let rij = d.pos[j] - pi;
-        if fused {
-            div_sum += divergence_pair(&(d.vel[j] - ui), &rij, rij.norm_squared(), wl);
-        }
         let role = PpeRole::of(d.code[j]);
         if role == PpeRole::Neumann {
             if let Some(head) = d.head {
-                known += c.lap_factor * wl * head[j].dot(&rij);
+                known += c.lap_factor * wl * head[j].dot(&(d.pos[j] - d.pos[i]));
             }
             continue;
         }
@@ -149,11 +142,6 @@ pub fn build_row(
         }
     }
     row[0].1 = diag;
-    let div = if fused {
-        div_sum * c.d_over_n0
-    } else {
-        divergence(d.pos, d.vel, i, near.0, near.1, c.d_over_n0)
-    };
     // The lists' id order usually gives the columns in order already: then the diagonal only moves
     // to its place.
     if row[1..].is_sorted_by_key(|e| e.0) {

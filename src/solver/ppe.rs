@@ -151,8 +151,6 @@ pub struct PpeSolver<'p> {
 /// A matrix with its right-hand side and solution vectors, all laid out by the same row counts.
 struct Operator<'p> {
     matrix: Matrix<'p>,
-    /// How the matrix was built.
-    method: Assembly,
     b: Vector<'p>,
     x: Vector<'p>,
     /// COO only: the pattern the matrix was preallocated with.
@@ -279,10 +277,9 @@ impl<'p> PpeSolver<'p> {
         &mut self,
         comm: &SimpleCommunicator,
         sys: &PpeSystem,
-        method: Assembly,
     ) -> Result<(Matrix<'p>, f64), PpeError> {
         let n = sys.rows();
-        match method {
+        match self.method {
             Assembly::Split => {
                 let mut csr = self.spare.take().unwrap_or_default();
                 csr.reset(sys.first_row, n, sys.global_rows, sys.cols.len());
@@ -354,14 +351,16 @@ impl<'p> PpeSolver<'p> {
         // count on some rank (a new layout: matrix and vectors are rebuilt).
         let local = match self.current.as_mut() {
             Some(op) if op.b.local_len() == n => {
-                let same = match op.method {
+                let same = match self.method {
                     // Compares and, when equal, writes the values in the same pass.
                     Assembly::Split => op.matrix.refill_split(&sys.row_start, &sys.cols, &sys.vals),
                     Assembly::Coo => op.row_start == sys.row_start && op.cols == sys.cols,
-                    Assembly::Upper => {
-                        op.matrix
-                            .refill_upper(&sys.row_start, &sys.cols, &sys.vals)?
-                    }
+                    // A failed refill is a changed pattern: the rebuild, reached by every rank
+                    // together, reports any error collectively.
+                    Assembly::Upper => matches!(
+                        op.matrix.refill_upper(&sys.row_start, &sys.cols, &sys.vals),
+                        Ok(true)
+                    ),
                     Assembly::Insert => false,
                 };
                 u8::from(!same)
@@ -377,7 +376,7 @@ impl<'p> PpeSolver<'p> {
         let mut mallocs = 0.0;
         match (change, self.current.take()) {
             (0, Some(mut op)) => {
-                match op.method {
+                match self.method {
                     Assembly::Coo => op.matrix.set_values_coo(&sys.vals)?,
                     // The values are in place; the assembly tells PETSc (and so the preconditioner).
                     _ => op.matrix.assemble()?,
@@ -385,7 +384,7 @@ impl<'p> PpeSolver<'p> {
                 self.pattern_reused += 1;
                 self.current = Some(op);
             }
-            (1, Some(mut op)) if op.method == Assembly::Coo => {
+            (1, Some(mut op)) if self.method == Assembly::Coo => {
                 // The same matrix takes the new pattern; PETSc rebuilds its blocks and scatter.
                 preallocate_coo(&mut op.matrix, sys)?;
                 op.matrix.set_values_coo(&sys.vals)?;
@@ -394,8 +393,7 @@ impl<'p> PpeSolver<'p> {
                 self.current = Some(op);
             }
             (change, old) => {
-                let method = self.method;
-                let (matrix, m) = self.build_matrix(comm, sys, method)?;
+                let (matrix, m) = self.build_matrix(comm, sys)?;
                 mallocs = m;
                 let (b, x) = match old {
                     Some(op) if change == 1 => {
@@ -411,14 +409,13 @@ impl<'p> PpeSolver<'p> {
                         )
                     }
                 };
-                let (row_start, cols) = if method == Assembly::Coo {
+                let (row_start, cols) = if self.method == Assembly::Coo {
                     (sys.row_start.clone(), sys.cols.clone())
                 } else {
                     (vec![], vec![])
                 };
                 self.current = Some(Operator {
                     matrix,
-                    method,
                     b,
                     x,
                     row_start,

@@ -680,6 +680,11 @@ impl WeightedList {
         self.start.push(self.idx.len() as u32);
     }
 
+    /// Appends an empty list for the next particle.
+    pub fn push_empty(&mut self) {
+        self.start.push(self.idx.len() as u32);
+    }
+
     /// Neighbours of i and their weights.
     #[inline]
     pub fn of(&self, i: usize) -> (&[u32], &[f64]) {

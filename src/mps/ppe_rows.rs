@@ -237,6 +237,7 @@ impl Fluid<'_> {
             head: prm.ppe_wall_head.then_some(&self.head[..]),
         };
         self.sys.clear();
+        self.sys.upper_only = self.ppe.takes_upper_triangle();
         self.sys.first_row = first_row as usize;
         self.sys.global_rows = report.unknowns as usize;
         let mut row: Vec<(PetscInt, f64)> = Vec::with_capacity(256);

@@ -278,8 +278,8 @@ pub struct Fluid<'p> {
     pub layers: BoundaryLayers,
     pub tank: TankBox,
     pub p: Particles,
-    /// Number density at r*, per local particle (a wall's over its fluid neighbours alone unless walls
-    /// solve the PPE: see [`Fluid::build_lists`]).
+    /// Number density at r*, per local particle (0 at a wall unless walls solve the PPE: see
+    /// [`Fluid::density_and_surface`]).
     pub number_density: Vec<f64>,
     /// Free-surface flag (Dirichlet P = 0), per local particle.
     pub surface: Vec<bool>,
@@ -508,8 +508,8 @@ impl<'p> Fluid<'p> {
         let (scene, kind, n_owned) = (&self.in_scene, &self.p.kind, self.p.n_owned);
         // With extrapolated wall pressure a wall's list serves only sums over its fluid neighbours
         // (touches_fluid, the extrapolation, the mirror point): it holds those alone. Its number
-        // density, asymmetry and surface flag then count fluid neighbours only; nothing of the step
-        // reads them (walls are Neumann in the PPE, the shift and the surface count take fluid's).
+        // density, asymmetry and surface flag are then not evaluated: nothing of the step would read
+        // them (walls are Neumann in the PPE, the shift and the surface count take fluid's).
         let wall_ppe = self.params.wall_ppe;
         self.nbrs.build_in_key_order_narrowed(
             &self.p.pos,

@@ -68,8 +68,9 @@ pub fn touches_fluid(pos: &[Vec3], kind: &[Kind], i: usize, nbrs: &[u32], r2: f6
 
 impl Fluid<'_> {
     /// The number density n*_i, the asymmetry F_i and the surface flag of each owned particle in the
-    /// scene at r* (dummies complete their neighbours' density but take none), and which walls are
-    /// active. Keeps the pairs within the number-density radius and their weights for the later phases.
+    /// scene at r* (dummies complete their neighbours' density but take none; walls take none either
+    /// unless walls solve the PPE), and which walls are active. Keeps the pairs within the
+    /// number-density radius and their weights for the later phases.
     pub(super) fn density_and_surface(&mut self, report: &mut StepReport) {
         let t_ops = Timed::start(&self.stages, |s| s.operators);
         let (n_local, n_owned) = (self.p.len(), self.p.n_owned);
@@ -88,9 +89,20 @@ impl Fluid<'_> {
         let (pos, kind) = (&self.p.pos, &self.p.kind);
         // The pairs of the number-density radius are kept with their weights, and the density and
         // asymmetry summed over them while they are at hand.
+        // With extrapolated wall pressure nothing reads a wall's pairs, density, asymmetry or flag
+        // (crate::mps::step::Fluid::build_lists), so a wall keeps an empty list and only learns
+        // whether it is active.
+        let walls_solve = self.params.wall_ppe;
         self.near.clear();
         let mut pairs = NearPairs::default();
         for i in 0..self.nbrs.start.len().saturating_sub(1) {
+            if !walls_solve && kind[i] == Kind::Wall {
+                self.near.push_empty();
+                self.active_wall[i] = i < n_owned
+                    && self.in_scene[i]
+                    && touches_fluid(pos, kind, i, self.nbrs.of(i), lap_re2);
+                continue;
+            }
             pairs.gather(pos, &pos[i], self.nbrs.of(i), re_nd);
             self.near.push_list(&pairs);
             if i >= n_owned || !self.in_scene[i] || kind[i] == Kind::Dummy {

@@ -31,6 +31,9 @@ pub struct PpeSystem {
     pub rhs: Vec<f64>,
     /// Initial guess (the previous pressure), Pa.
     pub guess: Vec<f64>,
+    /// Keep only each row's entries on and above the diagonal (the matrix is symmetric and the solver
+    /// stores its upper triangle: [`PpeSolver::takes_upper_triangle`]).
+    pub upper_only: bool,
 }
 
 impl PpeSystem {
@@ -47,8 +50,15 @@ impl PpeSystem {
         self.rhs.len()
     }
 
-    /// Appends one row; `entries` are (global column, value).
+    /// Appends one row; `entries` are (global column, value), those below the diagonal left out when
+    /// [`PpeSystem::upper_only`] and `entries` are sorted by column.
     pub fn push_row(&mut self, entries: &[(PetscInt, f64)], rhs: f64, guess: f64) {
+        let entries = if self.upper_only && entries.is_sorted_by_key(|e| e.0) {
+            let row = (self.first_row + self.rows()) as PetscInt;
+            &entries[entries.partition_point(|e| e.0 < row)..]
+        } else {
+            entries
+        };
         let start = self.cols.len();
         // From a slice the two extends reserve once and copy without a capacity check per entry.
         self.cols.extend(entries.iter().map(|e| e.0));
@@ -260,6 +270,12 @@ impl<'p> PpeSolver<'p> {
             retired: None,
             pattern_reused: 0,
         })
+    }
+
+    /// True when the matrix is stored by its upper triangle, so the rows need only their entries on
+    /// and above the diagonal.
+    pub fn takes_upper_triangle(&self) -> bool {
+        self.method == Assembly::Upper
     }
 
     /// KSP and PC actually in use.

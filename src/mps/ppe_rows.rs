@@ -306,11 +306,15 @@ impl Fluid<'_> {
                 self.p.pressure[i] = self.dirichlet[i];
             }
         }
-        if !self.params.wall_ppe {
-            self.extrapolate_wall_pressure(n_owned);
-            domain.update_ghosts_f64(&mut self.p.pressure, n_owned)?;
-        }
         report.halo_s += t.stop();
+        if !self.params.wall_ppe {
+            let t_ops = Timed::start(&self.stages, |s| s.operators);
+            self.extrapolate_wall_pressure(n_owned);
+            report.operators_s += t_ops.stop();
+            let t = Timed::start(&self.stages, |s| s.halo);
+            domain.update_ghosts_f64(&mut self.p.pressure, n_owned)?;
+            report.halo_s += t.stop();
+        }
         Ok(())
     }
 

@@ -664,19 +664,13 @@ impl WeightedList {
 
     /// Appends the list of the next particle: the pairs of `pairs` with a positive weight.
     pub fn push_list(&mut self, pairs: &NearPairs) {
-        let (first, n) = (self.idx.len(), pairs.len());
-        self.idx.resize(first + n, 0);
-        self.w.resize(first + n, 0.0);
-        // Every pair is written and the kept ones advance the cursor, as in NearPairs::gather.
-        let (idx, ws) = (&mut self.idx[first..], &mut self.w[first..]);
-        let mut m = 0;
-        for (&j, &w) in pairs.j().iter().zip(pairs.w()) {
-            idx[m] = j;
-            ws[m] = w;
-            m += usize::from(w > 0.0);
-        }
-        self.idx.truncate(first + m);
-        self.w.truncate(first + m);
+        // Nearly every pair the gather kept has W > 0, so the filter's branch is predicted, and
+        // nothing is written twice.
+        let kept = || pairs.j().iter().zip(pairs.w()).filter(|&(_, &w)| w > 0.0);
+        self.idx.reserve(pairs.len());
+        self.w.reserve(pairs.len());
+        self.idx.extend(kept().map(|(&j, _)| j));
+        self.w.extend(kept().map(|(_, &w)| w));
         self.start.push(self.idx.len() as u32);
     }
 

@@ -664,13 +664,16 @@ impl WeightedList {
 
     /// Appends the list of the next particle: the pairs of `pairs` with a positive weight.
     pub fn push_list(&mut self, pairs: &NearPairs) {
-        // Nearly every pair the gather kept has W > 0, so the filter's branch is predicted, and
-        // nothing is written twice.
-        let kept = || pairs.j().iter().zip(pairs.w()).filter(|&(_, &w)| w > 0.0);
-        self.idx.reserve(pairs.len());
-        self.w.reserve(pairs.len());
-        self.idx.extend(kept().map(|(&j, _)| j));
-        self.w.extend(kept().map(|(_, &w)| w));
+        // The gather keeps a round-off sliver beyond the radius, so nearly always every pair has
+        // W > 0 and the list is copied whole.
+        if pairs.w().iter().all(|&w| w > 0.0) {
+            self.idx.extend_from_slice(pairs.j());
+            self.w.extend_from_slice(pairs.w());
+        } else {
+            let kept = || pairs.j().iter().zip(pairs.w()).filter(|&(_, &w)| w > 0.0);
+            self.idx.extend(kept().map(|(&j, _)| j));
+            self.w.extend(kept().map(|(_, &w)| w));
+        }
         self.start.push(self.idx.len() as u32);
     }
 

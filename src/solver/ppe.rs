@@ -50,15 +50,9 @@ impl PpeSystem {
         self.rhs.len()
     }
 
-    /// Appends one row; `entries` are (global column, value), those below the diagonal left out when
-    /// [`PpeSystem::upper_only`] and `entries` are sorted by column.
+    /// Appends one row; `entries` are (global column, value), sorted here if they are not. With
+    /// [`PpeSystem::upper_only`] the entries below the diagonal are left out.
     pub fn push_row(&mut self, entries: &[(PetscInt, f64)], rhs: f64, guess: f64) {
-        let entries = if self.upper_only && entries.is_sorted_by_key(|e| e.0) {
-            let row = (self.first_row + self.rows()) as PetscInt;
-            &entries[entries.partition_point(|e| e.0 < row)..]
-        } else {
-            entries
-        };
         let start = self.cols.len();
         // From a slice the two extends reserve once and copy without a capacity check per entry.
         self.cols.extend(entries.iter().map(|e| e.0));
@@ -72,6 +66,12 @@ impl PpeSystem {
                 perm.iter().map(|&k| (cols[k], vals[k])).unzip();
             cols.copy_from_slice(&c0);
             vals.copy_from_slice(&v0);
+        }
+        if self.upper_only {
+            let row = (self.first_row + self.rhs.len()) as PetscInt;
+            let below = self.cols[start..].partition_point(|&c| c < row);
+            self.cols.drain(start..start + below);
+            self.vals.drain(start..start + below);
         }
         self.row_start.push(self.cols.len());
         self.rhs.push(rhs);

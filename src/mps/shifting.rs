@@ -42,8 +42,8 @@ pub struct ShiftFields<'a> {
     pub pos: &'a [Vec3],
     pub vel: &'a [Vec3],
     pub kind: &'a [Kind],
-    /// Free-surface flag, ghosts included.
-    pub surface: &'a [bool],
+    /// True at a free-surface fluid particle, ghosts included.
+    pub fluid_surface: &'a [bool],
     /// Asymmetry F (outward at the surface), ghosts included.
     pub asymmetry: &'a [Vec3],
 }
@@ -78,6 +78,8 @@ pub fn lind_shift_of(
     let (mut n, mut grad_c, mut grad_u) = (0.0, Vec3::zeros(), Matrix3::zeros());
     let band2 = c.re * c.re;
     let mut nearest_surface: Option<(f64, usize)> = None;
+    // A surface particle takes its own normal: no search for the nearest one.
+    let search = !f.fluid_surface[i];
     pairs.gather(f.pos, &pi, js, c.re);
     pairs.set_w_over_r2();
     let found = pairs
@@ -95,8 +97,8 @@ pub fn lind_shift_of(
         n += w;
         grad_c += a;
         grad_u += (f.vel[j] - ui) * a.transpose();
-        if f.kind[j] == Kind::Fluid
-            && f.surface[j]
+        if search
+            && f.fluid_surface[j]
             && r2 < band2
             && nearest_surface.is_none_or(|(d2, _)| r2 < d2)
         {
@@ -110,7 +112,7 @@ pub fn lind_shift_of(
     let speed = ui.norm();
     let diffusion = c.coef.a * c.l0 * speed * c.dt + c.coef.floor * c.l0 * c.l0;
     let mut dr = -grad_c * diffusion;
-    let normal_of = if f.surface[i] {
+    let normal_of = if !search {
         Some(i)
     } else {
         nearest_surface.map(|(_, j)| j)
@@ -168,11 +170,14 @@ impl Fluid<'_> {
             dt,
             coef,
         };
+        let fluid_surface: Vec<bool> = (self.surface.iter().zip(&self.p.kind))
+            .map(|(&s, &k)| s && k == Kind::Fluid)
+            .collect();
         let f = ShiftFields {
             pos: &self.p.pos,
             vel: &self.p.vel,
             kind: &self.p.kind,
-            surface: &self.surface,
+            fluid_surface: &fluid_surface,
             asymmetry: &self.asymmetry,
         };
         // A pair closer than l_DS after the shift was closer than l_DS + 2 MAX_SHIFT l0 before it:
@@ -243,7 +248,7 @@ mod tests {
             pos,
             vel,
             kind: &kind,
-            surface: &surface,
+            fluid_surface: &surface,
             asymmetry: &asymmetry,
         };
         lind_shift_of(&f, c, i, list.of(i), &mut NearPairs::default())
@@ -287,7 +292,7 @@ mod tests {
             pos: &pos,
             vel: &vel,
             kind: &kind,
-            surface: &surface,
+            fluid_surface: &surface,
             asymmetry: &asymmetry,
         };
         let plain = vec![false; pos.len()];
@@ -299,7 +304,7 @@ mod tests {
                 pos: &pos,
                 vel: &vel,
                 kind: &kind,
-                surface: &plain,
+                fluid_surface: &plain,
                 asymmetry: &asymmetry,
             };
             let (dr_plain, _) =

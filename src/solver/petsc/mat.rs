@@ -181,7 +181,7 @@ impl<'p> Matrix<'p> {
         Ok(matrix)
     }
 
-    fn set_no_off_process_entries(&self) -> PetscResult<()> {
+    pub(super) fn set_no_off_process_entries(&self) -> PetscResult<()> {
         unsafe {
             check(sys::MatSetOption(
                 self.raw,

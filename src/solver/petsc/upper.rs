@@ -151,6 +151,9 @@ impl<'p> Matrix<'p> {
             // SAFETY: the diagonal block now holds exactly the pattern's diagonal entries.
             pattern.write(raw, vals)?;
         }
+        // Every entry is in an owned row, so no assembly (this one or a refill's) needs to exchange
+        // stashed entries between the ranks.
+        matrix.set_no_off_process_entries()?;
         matrix.assemble()?;
         matrix.upper = Some(pattern);
         Ok(matrix)

@@ -88,32 +88,31 @@ impl Fluid<'_> {
         let lap_re2 = self.lap.re * self.lap.re;
         let (pos, kind) = (&self.p.pos, &self.p.kind);
         // The pairs of the number-density radius are kept with their weights, and the density and
-        // asymmetry summed over them while they are at hand.
-        // With extrapolated wall pressure nothing reads a wall's pairs, density, asymmetry or flag
-        // (crate::mps::step::Fluid::build_lists), so a wall keeps an empty list and only learns
-        // whether it is active.
+        // asymmetry summed over them while they are at hand. With extrapolated wall pressure nothing
+        // reads a wall's pairs, density, asymmetry or flag (crate::mps::step::Fluid::build_lists), so
+        // a wall then keeps an empty list and only learns whether it is active.
         let walls_solve = self.params.wall_ppe;
         self.near.clear();
         let mut pairs = NearPairs::default();
         for i in 0..self.nbrs.start.len().saturating_sub(1) {
-            if !walls_solve && kind[i] == Kind::Wall {
-                self.near.push_empty();
-                self.active_wall[i] = i < n_owned
-                    && self.in_scene[i]
-                    && touches_fluid(pos, kind, i, self.nbrs.of(i), lap_re2);
-                continue;
+            let owned_in_scene = i < n_owned && self.in_scene[i];
+            if kind[i] == Kind::Wall {
+                self.active_wall[i] =
+                    owned_in_scene && touches_fluid(pos, kind, i, self.nbrs.of(i), lap_re2);
+                if !walls_solve {
+                    self.near.push_empty();
+                    continue;
+                }
             }
             pairs.gather(pos, &pos[i], self.nbrs.of(i), re_nd);
             self.near.push_list(&pairs);
-            if i >= n_owned || !self.in_scene[i] || kind[i] == Kind::Dummy {
+            if !owned_in_scene || kind[i] == Kind::Dummy {
                 continue;
             }
             let (n, f) = density_and_asymmetry(pos, i, &mut pairs, d_over_n0);
             self.number_density[i] = n;
             self.surface[i] = test.is_surface(n, &f);
             self.asymmetry[i] = f;
-            self.active_wall[i] =
-                kind[i] == Kind::Wall && touches_fluid(pos, kind, i, self.nbrs.of(i), lap_re2);
         }
         report.operators_s += t_ops.stop();
     }

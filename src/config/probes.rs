@@ -142,36 +142,7 @@ pub fn validate(case: &Case) -> Result<(), CaseError> {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
-    use std::path::Path;
-
-    const BASE: &str = r#"
-[tank]
-length = 0.9
-height = 0.5
-breadth = 0.062
-[motion]
-mode = "fixed"
-[fluid]
-density = 998.0
-kinematic_viscosity = 1e-6
-gravity = 9.81
-fill_height = 0.1
-[numerics]
-dimension = 2
-l0 = 0.01
-dt_policy = "fixed"
-dt = 1e-3
-end_time = 0.1
-[output]
-directory = "out/x"
-"#;
-
-    fn load(probes: &str, overrides: &[&str]) -> Result<Case, CaseError> {
-        let text = format!("{BASE}\n{probes}");
-        let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-        Case::from_str_with(&text, "probe.toml", Path::new("."), &o)
-    }
+    use crate::config::fixtures::load;
 
     fn err(probes: &str, overrides: &[&str]) -> String {
         load(probes, overrides).unwrap_err().to_string()

@@ -55,6 +55,18 @@ fn order_by_key(key: &[u64], by_key: &mut Vec<u32>, slot: &mut Vec<u32>) {
     by_key.sort_unstable_by_key(|&j| key[j as usize]);
 }
 
+/// Sorts a list of ranks: a long one (3D, with the Verlet skin: some 400) by radix, which has no
+/// comparison to mispredict (0.72-0.88x the build's time at 4 mm, docs/performance.md); a short one
+/// (2D: some 66) by comparison, which is as fast there.
+fn sort_ranks(list: &mut [u32]) {
+    const RADIX_FROM: usize = 96;
+    if list.len() >= RADIX_FROM {
+        radsort::sort(list);
+    } else {
+        list.sort_unstable();
+    }
+}
+
 /// The particles in increasing key (`by_key`) and each particle's place in that order (`rank`).
 #[derive(Debug, Clone, Copy)]
 struct KeyOrder<'a> {
@@ -413,7 +425,7 @@ impl NeighborList {
                 }
                 if ordered {
                     let list = &mut self.idx[first..];
-                    list.sort_unstable();
+                    sort_ranks(list);
                     for j in list.iter_mut() {
                         *j = by_key[*j as usize];
                     }

@@ -5,8 +5,10 @@
 //! Scope, stated honestly: from zero pressure (the cases set fluid.initial_pressure = "zero", so the
 //! PPE alone builds the field), 0.1 s (500 steps at the paper's dt, a 4% bound: the start-up
 //! transient) for the np = 1 / np = 2 comparison and 3D, then the 2% bound at 0.5 s in 2D and on the
-//! 3D column averaged over 0.3-0.5 s. The velocity noise grows slowly over longer runs (docs/stability.md,
-//! "Known limits"), so this guards the pressure field and the decomposition, not long-time settling.
+//! 3D column averaged over 0.3-0.5 s. At the fixed step of these cases the velocity noise saturates
+//! near 20 mm/s (docs/stability.md), so those tests guard the pressure field and the decomposition.
+//! Long-time settling is checked on `cases/still_water_2d.toml`, the CFL step with the consistent
+//! gradient, over 20 s.
 mod common;
 
 use mps_petsc::io::read_snapshot;
@@ -333,4 +335,94 @@ fn hydrostatic_3d_settled_pressure() {
     println!("3D settled: time-averaged L2 {l2:.4}, worst snapshot {worst:.4}");
     assert!(l2 <= 0.02, "time-averaged L2 error {l2} above 2%");
     assert!(worst <= 0.03, "a snapshot's L2 error {worst} above 3%");
+}
+
+/// Still water for 20 s at the CFL step with the consistent gradient (`cases/still_water_2d.toml`: the
+/// exact P_j - P_i inside, a tenth of the P_min repulsion at the walls, the walls' head in the PPE
+/// rows), from zero pressure, 1 rank, a snapshot every 0.5 s. Every snapshot from 0.5 s on must hold
+/// the pressure of the particles deeper than 3 l0 within 1.5% (L2) of rho g (h - y) (measured
+/// 0.2-0.5%). The fluid's rms speed must stay below 6 mm/s from 1 s on (measured 4.0-4.6 mm/s over
+/// 1-3 s, while the square lattice gives way), below 4 mm/s from 5 s on (2.9-3.2), and not grow: its
+/// mean over 15-20 s within 1.2x its mean over 5-10 s. docs/stability.md section 12 has the figures and
+/// the 2 mm/s target, which this scheme misses by 1.5x.
+#[test]
+fn still_water_2d_twenty_seconds_at_the_cfl_step() {
+    let (l0, level, rho, g) = (0.004, 0.092, 998.0, 9.81);
+    let dir = common::scratch("still_water_2d");
+    let out = common::run(
+        0,
+        &[
+            "run",
+            "cases/still_water_2d.toml",
+            "-q",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        1200,
+    );
+    assert!(out.status.success(), "{}", common::text(&out));
+    let mut snaps: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().to_string();
+            name.starts_with("snapshot_") && name.ends_with(".h5")
+        })
+        .collect();
+    snaps.sort();
+    assert_eq!(snaps.len(), 41, "a snapshot every 0.5 s over 0-20 s");
+    let mut rms_at = Vec::new();
+    for path in &snaps {
+        let s = read_snapshot(path).expect("snapshot");
+        let (dim, p) = (s.dim, s.pressure.as_deref().expect("pressure"));
+        let vel = s.velocity.as_deref().expect("velocity");
+        let (mut num, mut den, mut v2, mut n) = (0.0, 0.0, 0.0, 0usize);
+        for k in 0..s.kind.len() {
+            if s.kind[k] != 0 {
+                continue;
+            }
+            n += 1;
+            v2 += (0..dim).map(|a| vel[k * dim + a].powi(2)).sum::<f64>();
+            let y = s.position[k * dim + 1];
+            if y < level - 3.0 * l0 {
+                let exact = rho * g * (level - y);
+                num += (p[k] - exact).powi(2);
+                den += exact * exact;
+            }
+        }
+        let (t, l2, rms) = (s.time_s, (num / den).sqrt(), (v2 / n as f64).sqrt());
+        println!(
+            "t {t:5.2} s: rms speed {:.2} mm/s, pressure L2 {:.3}%",
+            rms * 1e3,
+            l2 * 100.0
+        );
+        if t >= 0.5 - 1e-9 {
+            assert!(l2 <= 0.015, "t = {t} s: pressure L2 error {l2} above 1.5%");
+        }
+        if t >= 1.0 - 1e-9 {
+            assert!(rms <= 6e-3, "t = {t} s: rms speed {rms} m/s above 6 mm/s");
+        }
+        if t >= 5.0 - 1e-9 {
+            assert!(rms <= 4e-3, "t = {t} s: rms speed {rms} m/s above 4 mm/s");
+        }
+        rms_at.push((t, rms));
+    }
+    let mean = |a: f64, b: f64| {
+        let v: Vec<f64> = rms_at
+            .iter()
+            .filter(|(t, _)| *t >= a - 1e-9 && *t <= b + 1e-9)
+            .map(|x| x.1)
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let (early, late) = (mean(5.0, 10.0), mean(15.0, 20.0));
+    println!(
+        "mean rms speed 5-10 s {:.2} mm/s, 15-20 s {:.2} mm/s",
+        early * 1e3,
+        late * 1e3
+    );
+    assert!(
+        late <= 1.2 * early,
+        "the noise grows: {late} against {early} m/s"
+    );
 }

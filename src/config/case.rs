@@ -218,6 +218,10 @@ pub struct NumericsSpec {
     /// "corrected_interior" (P_j - P_i away from the free surface and the walls, P_j - P_min,i near them).
     #[serde(default = "default_gradient")]
     pub gradient: GradientModel,
+    /// "corrected_interior" near a wall (and not near the surface): the share theta of the P_min
+    /// repulsion kept, P_ij = P_j - P_i + theta (P_i - P_min,i); 1 is the P_min form, 0 the exact one.
+    #[serde(default = "default_wall_pmin_fraction")]
+    pub wall_pmin_fraction: f64,
     /// Wall pressure: "ppe" (wall particles solve the PPE), "extrapolated" (hydrostatic Neumann) or
     /// "mirror" (the extrapolation centred on the mirror point).
     #[serde(default = "default_wall_pressure")]
@@ -306,6 +310,10 @@ impl NumericsSpec {
 
 fn default_max_retries() -> u32 {
     3
+}
+
+fn default_wall_pmin_fraction() -> f64 {
+    1.0
 }
 
 fn default_ds_alpha() -> f64 {

@@ -4,12 +4,22 @@
 
 use crate::base::geometry::{Pose, Vec3};
 use crate::config::case::GradientModel;
-use crate::mps::operators::{gradient, kernel_of_r2, laplacian_sum_listed, NearPairs};
+use crate::mps::operators::{
+    blended_gradient, gradient, kernel_of_r2, laplacian_sum_listed, NearPairs,
+};
 use crate::mps::ppe_rows::PpeRole;
 use crate::mps::step::{Fluid, StepReport};
 use crate::mps::turbulence::pair_viscosity;
 use crate::particles::Kind;
 use crate::solver::stages::Timed;
+
+/// What cuts a particle's support, for `corrected_interior`: the free surface before a wall.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Near {
+    Surface,
+    Wall,
+    Neither,
+}
 
 impl Fluid<'_> {
     /// For each owned fluid particle, with every operator evaluated at r* (the velocities are stored
@@ -30,11 +40,20 @@ impl Fluid<'_> {
                 continue;
             }
             let (js, ws) = self.near.of(i);
-            let model = match prm.gradient {
-                GradientModel::CorrectedInterior => prm.gradient.at(self.near_boundary(i, js)),
-                m => m,
+            let (pos, pressure) = (&self.p.pos, &self.p.pressure);
+            let grad = match prm.gradient {
+                GradientModel::CorrectedInterior => match self.near_boundary(i, js) {
+                    Near::Wall if prm.wall_pmin_fraction < 1.0 => {
+                        let theta = prm.wall_pmin_fraction;
+                        blended_gradient(pos, pressure, i, js, ws, theta, d_over_n0)
+                    }
+                    near => {
+                        let model = prm.gradient.at(near != Near::Neither);
+                        gradient(pos, pressure, i, js, ws, model, d_over_n0)
+                    }
+                },
+                m => gradient(pos, pressure, i, js, ws, m, d_over_n0),
             };
-            let grad = gradient(&self.p.pos, &self.p.pressure, i, js, ws, model, d_over_n0);
             let visc = self.viscous_acceleration(i, &mut pairs);
             self.u_new[i] = self.ustar[i] + (visc - grad / rho) * dt;
         }
@@ -76,14 +95,19 @@ impl Fluid<'_> {
         }
     }
 
-    /// Whether i or one of its neighbours `js` is a free-surface (Dirichlet) fluid particle or a wall:
-    /// i's support is then cut by the surface, or holds walls whose pressure is extrapolated rather
-    /// than solved. Reads the PPE roles, which hold the ghosts' too.
-    fn near_boundary(&self, i: usize, js: &[u32]) -> bool {
-        let cut = |k: usize| {
-            self.p.kind[k] != Kind::Fluid || PpeRole::of(self.ppe_index[k]) == PpeRole::Dirichlet
-        };
-        cut(i) || js.iter().any(|&j| cut(j as usize))
+    /// Whether i or one of its neighbours `js` is a free-surface (Dirichlet) fluid particle (i's
+    /// support is then cut by the surface), else a wall (whose pressure is extrapolated rather than
+    /// solved). Reads the PPE roles, which hold the ghosts' too.
+    fn near_boundary(&self, i: usize, js: &[u32]) -> Near {
+        let mut near = Near::Neither;
+        for k in std::iter::once(i).chain(js.iter().map(|&j| j as usize)) {
+            if self.p.kind[k] != Kind::Fluid {
+                near = Near::Wall;
+            } else if PpeRole::of(self.ppe_index[k]) == PpeRole::Dirichlet {
+                return Near::Surface;
+            }
+        }
+        near
     }
 
     /// Particle shifting (when `shifting` > 0): each interior fluid particle moves by shifting l0 F_i,

@@ -284,7 +284,7 @@ pub fn gradient(
     model: GradientModel,
     d_over_n0: f64,
 ) -> Vec3 {
-    let (pi, p_i) = (pos[i], p[i]);
+    let p_i = p[i];
     let pmin = || least_pressure(p, p_i, js);
     // The pressure each pair's term is measured from (subtracted), or added for Zhang & Wan.
     let (base, sign) = match model {
@@ -294,21 +294,52 @@ pub fn gradient(
         GradientModel::ZhangWan => (p_i, 1.0),
         GradientModel::Corrected => (p_i, -1.0),
     };
+    let corrected = !matches!(model, GradientModel::Koshizuka | GradientModel::ZhangWan);
+    gradient_from(pos, p, i, js, ws, base * sign, corrected, d_over_n0)
+}
+
+/// The corrected gradient with P_ij = P_j - P_i + theta (P_i - P_min,i): the exact form plus the share
+/// theta of the P_min repulsion (`numerics.wall_pmin_fraction`; theta = 1 is `CorrectedPmin`).
+pub fn blended_gradient(
+    pos: &[Vec3],
+    p: &[f64],
+    i: usize,
+    js: &[u32],
+    ws: &[f64],
+    theta: f64,
+    d_over_n0: f64,
+) -> Vec3 {
+    let p_i = p[i];
+    let base = p_i - theta * (p_i - least_pressure(p, p_i, js));
+    gradient_from(pos, p, i, js, ws, -base, true, d_over_n0)
+}
+
+/// D/n0 sum_j (P_j + offset) / r_ij^2 (r_j - r_i) W(r_ij), times C_i when `corrected`.
+#[allow(clippy::too_many_arguments)]
+fn gradient_from(
+    pos: &[Vec3],
+    p: &[f64],
+    i: usize,
+    js: &[u32],
+    ws: &[f64],
+    offset: f64,
+    corrected: bool,
+    d_over_n0: f64,
+) -> Vec3 {
+    let pi = pos[i];
     let mut grad = Vec3::zeros();
     for (&j, &w) in js.iter().zip(ws) {
         let j = j as usize;
         let rij = pos[j] - pi;
-        grad += gradient_pair(&rij, rij.norm_squared(), p[j] + sign * base, w);
+        grad += gradient_pair(&rij, rij.norm_squared(), p[j] + offset, w);
     }
     let grad = grad * d_over_n0;
-    match model {
-        GradientModel::CorrectedPmin
-        | GradientModel::Corrected
-        | GradientModel::CorrectedInterior => match correction_matrix(pos, i, js, ws, d_over_n0) {
-            Some(c) => c * grad,
-            None => grad,
-        },
-        _ => grad,
+    if !corrected {
+        return grad;
+    }
+    match correction_matrix(pos, i, js, ws, d_over_n0) {
+        Some(c) => c * grad,
+        None => grad,
     }
 }
 
@@ -625,6 +656,18 @@ mod operator_tests {
                 let g = gradient(&pos, &p, i, js, ws, m, d_over_n0);
                 let want = gradient(&pos, &p, i, js, ws, like, d_over_n0);
                 assert_eq!(g, want, "D={dim}, near_boundary {near_boundary}");
+            }
+            // The blend with theta of the P_min repulsion is linear in theta between the exact form
+            // (theta = 0) and the corrected P_min form (theta = 1), to round-off.
+            let exact = gradient(&pos, &p, i, js, ws, GradientModel::Corrected, d_over_n0);
+            let pmin = gradient(&pos, &p, i, js, ws, GradientModel::CorrectedPmin, d_over_n0);
+            for theta in [0.0, 0.1, 0.5, 1.0] {
+                let g = blended_gradient(&pos, &p, i, js, ws, theta, d_over_n0);
+                let want = exact + (pmin - exact) * theta;
+                assert!(
+                    (g - want).norm() < 1e-9 * a.norm(),
+                    "D={dim}, theta {theta}: {g:?} against {want:?}"
+                );
             }
         }
     }

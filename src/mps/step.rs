@@ -59,6 +59,8 @@ pub struct FluidParams {
     /// (`ppe_walls = "hydrostatic"`).
     pub ppe_wall_head: bool,
     pub gradient: GradientModel,
+    /// theta of `numerics.wall_pmin_fraction`.
+    pub wall_pmin_fraction: f64,
     /// Distance below which approaching particles collide, m (0: off).
     pub collision_distance: f64,
     /// Particle-shifting coefficient (0: off).
@@ -119,6 +121,7 @@ impl FluidParams {
             ppe_wall_head: n.ppe_walls == PpeWalls::Hydrostatic
                 && n.wall_pressure != WallPressure::Ppe,
             gradient: n.gradient,
+            wall_pmin_fraction: n.wall_pmin_fraction,
             collision_distance: n.collision_distance * l0,
             shifting: n.shifting,
             lind_shift: (n.shifting_model == ShiftingModel::Lind).then_some(LindShift {

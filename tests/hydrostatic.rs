@@ -341,9 +341,9 @@ fn hydrostatic_3d_settled_pressure() {
 /// exact P_j - P_i inside, a tenth of the P_min repulsion at the walls, the walls' head in the PPE
 /// rows), from zero pressure, 1 rank, a snapshot every 0.5 s. Every snapshot from 0.5 s on must hold
 /// the pressure of the particles deeper than 3 l0 within 1.5% (L2) of rho g (h - y) (measured
-/// 0.2-0.5%). The fluid's rms speed must stay below 6 mm/s from 1 s on (measured 4.0-4.6 mm/s over
-/// 1-3 s, while the square lattice gives way), below 4 mm/s from 5 s on (2.9-3.2), and not grow: its
-/// mean over 15-20 s within 1.2x its mean over 5-10 s. docs/stability.md section 12 has the figures and
+/// 0.24-0.74%). The fluid's rms speed must stay below 6 mm/s from 1 s on (measured 4.0-4.9 mm/s over
+/// 1-3 s, while the square lattice gives way), below 4 mm/s from 5 s on (2.9-3.5), and not grow: its
+/// mean over 15-20 s within 1.2x its mean over 5-10 s (measured 1.01x). docs/stability.md section 12 has the figures and
 /// the 2 mm/s target, which this scheme misses by 1.5x.
 #[test]
 fn still_water_2d_twenty_seconds_at_the_cfl_step() {

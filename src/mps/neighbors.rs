@@ -56,7 +56,7 @@ fn order_by_key(key: &[u64], by_key: &mut Vec<u32>, slot: &mut Vec<u32>) {
 }
 
 /// Sorts a list of ranks: a long one (3D, with the Verlet skin: some 400) by radix, which has no
-/// comparison to mispredict (0.72-0.88x the build's time at 4 mm, docs/performance.md); a short one
+/// comparison to mispredict (0.85x the build at 4 mm, docs/performance.md); a short one
 /// (2D: some 66) by comparison, which is as fast there.
 fn sort_ranks(list: &mut [u32]) {
     const RADIX_FROM: usize = 96;

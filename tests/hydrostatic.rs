@@ -344,7 +344,7 @@ fn hydrostatic_3d_settled_pressure() {
 /// 0.24-0.74%). The fluid's rms speed must stay below 6 mm/s from 1 s on (measured 4.0-4.9 mm/s over
 /// 1-3 s, while the square lattice gives way), below 4 mm/s from 5 s on (2.9-3.5), and not grow: its
 /// mean over 15-20 s within 1.2x its mean over 5-10 s (measured 1.01x). docs/stability.md section 12 has the figures and
-/// the 2 mm/s target, which this scheme misses by 1.5x.
+/// the 2 mm/s target, which this scheme misses by 1.7-2.5x.
 #[test]
 fn still_water_2d_twenty_seconds_at_the_cfl_step() {
     let (l0, level, rho, g) = (0.004, 0.092, 998.0, 9.81);

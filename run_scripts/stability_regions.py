@@ -107,6 +107,7 @@ def main():
     head = ["t", "n_surf", "wrong", "missed"]
     for r in REGIONS:
         head += [f"rms_{r}", f"max_{r}", f"perr_{r}"]
+    head += ["rms_fluid"]
     if a.spectrum:
         head += ["vy_lt4", "vy_4_16", "vy_16_64", "vy_gt64", "vy_peak", "pe_lt4", "pe_4_16", "pe_16_64",
                  "pe_gt64", "pe_peak"]
@@ -133,6 +134,7 @@ def main():
                 row += [np.sqrt(np.mean(speed[m] ** 2)), speed[m].max(), np.sqrt(np.mean(perr[m] ** 2))]
             else:
                 row += [0.0, 0.0, 0.0]
+        row += [np.sqrt(np.mean(speed ** 2))]
         if a.spectrum:
             sb = ds < 2 * l0
             sh, pk = band_spectrum(pos[sb, 0], vel[sb, 1], geo, l0)

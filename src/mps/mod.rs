@@ -17,10 +17,12 @@
 //! - `diagnostics.rs`: the global reductions of the step's report.
 //! - `operators.rs`: the kernel, the lattice constants, the gradient, Laplacian and divergence.
 //! - `neighbors.rs`: cell-linked-list neighbour search and the weighted pair lists.
+//! - `cells.rs`: the grid and the binning of the candidates into its cells, for the search.
 //! - `verlet.rs`: when the lists, ghosts and ownership are rebuilt (a Verlet skin), and the ghost
 //!   refresh of the steps in between.
 //! - `fault.rs`: the collapse criterion, collective location of a failing particle, and the test-only
 //!   fault-injection hooks.
+pub mod cells;
 pub mod corrector;
 pub mod diagnostics;
 pub mod fault;

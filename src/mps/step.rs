@@ -13,9 +13,10 @@ use crate::config::case::{
     Case, CollisionModel, DsWalls, GradientModel, PpeWalls, ShiftingModel, SideWalls,
     SurfacePressure, Turbulence, WallFrame, WallPressure, SPS_CS_GOTOH,
 };
+use crate::mps::cells::Grid;
 use crate::mps::diagnostics::Local;
 use crate::mps::fault::{self, Injection};
-use crate::mps::neighbors::{Grid, NeighborList, WeightedList};
+use crate::mps::neighbors::{NeighborList, WeightedList};
 use crate::mps::operators::LatticeConstants;
 use crate::mps::ppe_rows::PpeRole;
 use crate::mps::shifting::LindShift;

@@ -426,3 +426,105 @@ fn still_water_2d_twenty_seconds_at_the_cfl_step() {
         "the noise grows: {late} against {early} m/s"
     );
 }
+
+/// Still water with `ppe_walls = "predicted"` (`cases/still_water_2d.toml`, theta 0.03), 3 s from zero
+/// pressure: the bottom row sits at its lattice height and carries no standing velocity. With
+/// `"hydrostatic"` the rows' head and the walls in the divergence both hold the water up, the bottom
+/// row rises 0.2-0.3 l0, and the shift's floor pushes it back each step: it keeps a mean upward
+/// velocity of 6-8 mm/s while it stays in place (docs/stability.md section 13). Bounds, over the
+/// snapshots at 1-3 s, on the fluid of the bottom row more than 4 l0 from the end walls: mean height
+/// within 0.1 l0 of the lattice's 0.5 l0 (measured 0.509-0.515), mean vertical velocity within 1 mm/s
+/// of zero (measured 0.20-0.43 mm/s).
+#[test]
+fn predicted_walls_leave_the_bottom_row_at_rest() {
+    let l0 = 0.004;
+    let dir = common::scratch("still_water_predicted");
+    let out = common::run(
+        0,
+        &[
+            "run",
+            "cases/still_water_2d.toml",
+            "-q",
+            "--out",
+            dir.to_str().unwrap(),
+            "--set",
+            "numerics.end_time=3.0",
+            "--set",
+            "numerics.ppe_walls=predicted",
+            "--set",
+            "numerics.wall_pmin_fraction=0.03",
+        ],
+        300,
+    );
+    assert!(out.status.success(), "{}", common::text(&out));
+    let mut snaps: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().to_string();
+            name.starts_with("snapshot_") && name.ends_with(".h5")
+        })
+        .collect();
+    snaps.sort();
+    let first = read_snapshot(&snaps[0]).expect("snapshot");
+    let dim = first.dim;
+    let fluid_xy = |s: &mps_petsc::io::SnapshotOwned| -> Vec<(f64, f64, f64)> {
+        let vel = s.velocity.as_deref().expect("velocity");
+        (0..s.kind.len())
+            .filter(|&k| s.kind[k] == 0)
+            .map(|k| {
+                (
+                    s.position[k * dim],
+                    s.position[k * dim + 1],
+                    vel[k * dim + 1],
+                )
+            })
+            .collect()
+    };
+    let lattice = fluid_xy(&first);
+    let fold = |f: fn(f64, f64) -> f64, init: f64, pick: fn(&(f64, f64, f64)) -> f64| {
+        lattice.iter().map(pick).fold(init, f)
+    };
+    let bottom = fold(f64::min, f64::INFINITY, |p| p.1) - 0.5 * l0;
+    let (left, right) = (
+        fold(f64::min, f64::INFINITY, |p| p.0) - 0.5 * l0,
+        fold(f64::max, f64::NEG_INFINITY, |p| p.0) + 0.5 * l0,
+    );
+    let mut checked = 0;
+    for path in &snaps {
+        let s = read_snapshot(path).expect("snapshot");
+        if s.time_s < 1.0 - 1e-9 {
+            continue;
+        }
+        let row: Vec<_> = fluid_xy(&s)
+            .into_iter()
+            .filter(|&(x, y, _)| x - left > 4.0 * l0 && right - x > 4.0 * l0 && y - bottom < l0)
+            .collect();
+        assert!(
+            row.len() > 150,
+            "t = {} s: {} in the bottom row",
+            s.time_s,
+            row.len()
+        );
+        let n = row.len() as f64;
+        let height = row.iter().map(|p| (p.1 - bottom) / l0).sum::<f64>() / n;
+        let vy = row.iter().map(|p| p.2).sum::<f64>() / n;
+        println!(
+            "t {:.2} s: bottom row at {height:.3} l0, mean vy {:.2} mm/s",
+            s.time_s,
+            vy * 1e3
+        );
+        assert!(
+            (height - 0.5).abs() <= 0.1,
+            "t = {} s: bottom row at {height} l0",
+            s.time_s
+        );
+        assert!(
+            vy.abs() <= 1e-3,
+            "t = {} s: bottom row mean vy {vy} m/s",
+            s.time_s
+        );
+        checked += 1;
+    }
+    assert!(checked >= 4, "{checked} snapshots at 1-3 s");
+}

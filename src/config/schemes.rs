@@ -25,6 +25,17 @@ pub enum PpeWalls {
     /// Each wall or dummy neighbour j enters with P_j = P_i + rho (g - a_j) . (r_j - r_i): the Neumann
     /// condition of the extrapolated wall pressure, in the frame `wall_frame` sets.
     Hydrostatic,
+    /// As `Hydrostatic`, and the walls enter the source's divergence with the velocity the predictor
+    /// gives the fluid, u_j + dt (g - a_j): the walls' support of the weight is then counted once, in
+    /// the rows' head, and not again as fluid moving into a resting wall.
+    Predicted,
+}
+
+impl PpeWalls {
+    /// The rows carry the walls' head rho (g - a) . (r_j - r_i).
+    pub fn has_head(self) -> bool {
+        self != PpeWalls::Homogeneous
+    }
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]

@@ -57,8 +57,10 @@ pub struct FluidParams {
     /// (`wall_frame = "accelerating"`).
     pub wall_accelerating: bool,
     /// Wall and dummy neighbours enter the PPE rows through the extrapolation's Neumann condition
-    /// (`ppe_walls = "hydrostatic"`).
+    /// (`ppe_walls = "hydrostatic"` or `"predicted"`).
     pub ppe_wall_head: bool,
+    /// Those walls enter the source's divergence with u + dt (g - a) (`ppe_walls = "predicted"`).
+    pub ppe_wall_predicted: bool,
     pub gradient: GradientModel,
     /// theta of `numerics.wall_pmin_fraction`.
     pub wall_pmin_fraction: f64,
@@ -119,7 +121,8 @@ impl FluidParams {
             wall_ppe: n.wall_pressure == WallPressure::Ppe,
             wall_mirror: n.wall_pressure == WallPressure::Mirror,
             wall_accelerating: n.wall_frame == WallFrame::Accelerating,
-            ppe_wall_head: n.ppe_walls == PpeWalls::Hydrostatic
+            ppe_wall_head: n.ppe_walls.has_head() && n.wall_pressure != WallPressure::Ppe,
+            ppe_wall_predicted: n.ppe_walls == PpeWalls::Predicted
                 && n.wall_pressure != WallPressure::Ppe,
             gradient: n.gradient,
             wall_pmin_fraction: n.wall_pmin_fraction,

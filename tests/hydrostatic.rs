@@ -337,6 +337,20 @@ fn hydrostatic_3d_settled_pressure() {
     assert!(worst <= 0.03, "a snapshot's L2 error {worst} above 3%");
 }
 
+/// The run's snapshot files in time order.
+fn snapshots(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut snaps: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().to_string();
+            name.starts_with("snapshot_") && name.ends_with(".h5")
+        })
+        .collect();
+    snaps.sort();
+    snaps
+}
+
 /// Still water for 20 s at the CFL step with the consistent gradient (`cases/still_water_2d.toml`: the
 /// exact P_j - P_i inside, a tenth of the P_min repulsion at the walls, the walls' head in the PPE
 /// rows), from zero pressure, 1 rank, a snapshot every 0.5 s. Every snapshot from 0.5 s on must hold
@@ -361,15 +375,7 @@ fn still_water_2d_twenty_seconds_at_the_cfl_step() {
         1200,
     );
     assert!(out.status.success(), "{}", common::text(&out));
-    let mut snaps: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| {
-            let name = p.file_name().unwrap().to_string_lossy().to_string();
-            name.starts_with("snapshot_") && name.ends_with(".h5")
-        })
-        .collect();
-    snaps.sort();
+    let snaps = snapshots(&dir);
     assert_eq!(snaps.len(), 41, "a snapshot every 0.5 s over 0-20 s");
     let mut rms_at = Vec::new();
     for path in &snaps {
@@ -457,15 +463,7 @@ fn predicted_walls_leave_the_bottom_row_at_rest() {
         300,
     );
     assert!(out.status.success(), "{}", common::text(&out));
-    let mut snaps: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| {
-            let name = p.file_name().unwrap().to_string_lossy().to_string();
-            name.starts_with("snapshot_") && name.ends_with(".h5")
-        })
-        .collect();
-    snaps.sort();
+    let snaps = snapshots(&dir);
     let first = read_snapshot(&snaps[0]).expect("snapshot");
     let dim = first.dim;
     let fluid_xy = |s: &mps_petsc::io::SnapshotOwned| -> Vec<(f64, f64, f64)> {

@@ -8,7 +8,7 @@
 
 use crate::base::geometry::Vec3;
 use crate::mps::fault;
-use crate::mps::operators::{divergence, divergence_pair, NearPairs};
+use crate::mps::operators::{divergence, NearPairs};
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
@@ -79,9 +79,6 @@ pub struct RowData<'a> {
     /// rho (g - a) at the wall and dummy particles, zero at the fluid (`ppe_walls = "hydrostatic"`);
     /// None leaves those neighbours out of the rows (dP/dn = 0).
     pub head: Option<&'a [Vec3]>,
-    /// With a `head`, the [`NEUMANN`] walls and dummies enter the divergence with u_j + dt head_j / rho,
-    /// the velocity the predictor gives the fluid (`ppe_walls = "predicted"`).
-    pub predicted_walls: bool,
 }
 
 /// The constants of the rows of one step.
@@ -121,10 +118,7 @@ pub fn build_row(
     lap: (&[u32], &[f64]),
     row: &mut Vec<(PetscInt, f64)>,
 ) -> f64 {
-    let div = match d.head {
-        Some(head) if d.predicted_walls => divergence_predicted_walls(d, c, head, i, near),
-        _ => divergence(d.pos, d.vel, i, near.0, near.1, c.d_over_n0),
-    };
+    let div = divergence(d.pos, d.vel, i, near.0, near.1, c.d_over_n0);
     let mut diag = c.kc;
     let mut known = 0.0;
     row.clear();
@@ -161,31 +155,27 @@ pub fn build_row(
     -b + c.kc * d.pressure[i] + known
 }
 
-/// <div u*>_i with each [`NEUMANN`] wall or dummy j at u_j + dt (g - a_j), head_j = rho (g - a_j):
-/// fluid at rest on a resting wall has u* = dt g, and so has the wall here, so the pair adds nothing.
-/// The rows' head already holds the wall's support of the weight; the plain divergence would count
-/// it a second time, as fluid moving into the wall (docs/stability.md section 13). Fluid that moves
-/// toward a wall still adds its approach.
-fn divergence_predicted_walls(
-    d: &RowData,
-    c: &RowConstants,
+/// The velocities the source's divergence reads with `ppe_walls = "predicted"`: u_j, and at each
+/// [`NEUMANN`] wall or dummy u_j + dt (g - a_j) = u_j + `lift` head_j (lift = dt / rho). Water at rest
+/// on a resting wall has u* = dt g after the predictor, and so has the wall here, so the pair adds
+/// nothing: the rows' head already holds the wall's support of the weight, and the walls' own velocity
+/// would count it again as water running into the wall (docs/stability.md section 13). Water that
+/// moves toward a wall still adds its approach.
+pub fn predicted_velocities(
+    vel: &[Vec3],
+    code: &[i32],
     head: &[Vec3],
-    i: usize,
-    near: (&[u32], &[f64]),
-) -> f64 {
-    let (pi, ui) = (d.pos[i], d.vel[i]);
-    let lift = c.dt / c.rho;
-    let mut s = 0.0;
-    for (&j, &w) in near.0.iter().zip(near.1) {
-        let j = j as usize;
-        let mut uj = d.vel[j];
-        if PpeRole::of(d.code[j]) == PpeRole::Neumann {
-            uj += head[j] * lift;
+    lift: f64,
+    out: &mut Vec<Vec3>,
+) {
+    out.clear();
+    out.extend(vel.iter().zip(code).zip(head).map(|((&u, &k), &h)| {
+        if PpeRole::of(k) == PpeRole::Neumann {
+            u + h * lift
+        } else {
+            u
         }
-        let rij = d.pos[j] - pi;
-        s += divergence_pair(&(uj - ui), &rij, rij.norm_squared(), w);
-    }
-    s * c.d_over_n0
+    }));
 }
 
 impl Fluid<'_> {
@@ -248,6 +238,16 @@ impl Fluid<'_> {
                 _ => self.body_force_at(&self.p.pos[i]),
             }));
             self.head = head;
+            if self.params.ppe_wall_predicted {
+                let lift = dt / self.params.density;
+                predicted_velocities(
+                    &self.p.vel,
+                    &self.ppe_index,
+                    &self.head,
+                    lift,
+                    &mut self.div_vel,
+                );
+            }
         }
         let prm = &self.params;
         let c = RowConstants {
@@ -262,13 +262,16 @@ impl Fluid<'_> {
         };
         let d = RowData {
             pos: &self.p.pos,
-            vel: &self.p.vel,
+            vel: if prm.ppe_wall_predicted {
+                &self.div_vel
+            } else {
+                &self.p.vel
+            },
             code: &self.ppe_index,
             dirichlet: &self.dirichlet,
             number_density: &self.number_density,
             pressure: &self.p.pressure,
             head: prm.ppe_wall_head.then_some(&self.head[..]),
-            predicted_walls: prm.ppe_wall_predicted,
         };
         self.sys.clear();
         self.sys.upper_only = self.ppe.takes_upper_triangle();
@@ -425,7 +428,6 @@ mod tests {
             number_density: &number_density,
             pressure: &pressure,
             head: None,
-            predicted_walls: false,
         };
         let c = RowConstants {
             lap_factor: 2.0,
@@ -482,10 +484,9 @@ mod tests {
         // With predicted walls the Neumann neighbour's velocity in the divergence becomes
         // (3, 0) + dt head / rho = (3.35, 0.25): its pair gives -3.35 for -3, the divergence
         // 0.5 (2 + 2 - 3.35) = 0.325, b = 0.5 2/0.1 0.325 + 25 = 28.25, and the rhs -28.25 + 1100 - 14.
-        let dp = RowData {
-            predicted_walls: true,
-            ..dh
-        };
+        let mut vel_p = Vec::new();
+        predicted_velocities(&vel, &code, &head, c.dt / c.rho, &mut vel_p);
+        let dp = RowData { vel: &vel_p, ..dh };
         let mut row_p = Vec::new();
         let rhs_p = build_row(&dp, &c, 0, near, (lap.j(), lap.w()), &mut row_p);
         assert_eq!(row_p, row);
@@ -527,32 +528,13 @@ mod tests {
                 }
             })
             .collect();
-        let zeros = vec![0.0; n];
         let js: Vec<u32> = (1..n as u32).collect();
         let ws = vec![1.0; n - 1];
-        let c = RowConstants {
-            lap_factor: 1.0,
-            re_lap: 2.0,
-            d_over_n0: 1.0,
-            n0: 1.0,
-            kc: 0.0,
-            gamma: 0.0,
-            rho,
-            dt,
-        };
-        let d = RowData {
-            pos: &pos,
-            vel: &vel,
-            code: &code,
-            dirichlet: &zeros,
-            number_density: &zeros,
-            pressure: &zeros,
-            head: Some(&head),
-            predicted_walls: true,
-        };
-        let div = divergence_predicted_walls(&d, &c, &head, 0, (&js, &ws));
+        let mut vel_p = Vec::new();
+        predicted_velocities(&vel, &code, &head, dt / rho, &mut vel_p);
+        let div = divergence(&pos, &vel_p, 0, &js, &ws, 1.0);
         assert!(div.abs() < 1e-12, "predicted walls: div {div}");
-        let plain = divergence(&pos, &vel, 0, &js, &ws, c.d_over_n0);
+        let plain = divergence(&pos, &vel, 0, &js, &ws, 1.0);
         assert!(
             plain < -1e-3,
             "plain walls: div {plain} (fluid running into the floor)"

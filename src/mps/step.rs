@@ -331,6 +331,9 @@ pub struct Fluid<'p> {
     pub(super) solution: Vec<f64>,
     /// rho (g - a) at the local wall and dummy particles for the PPE rows' wall condition.
     pub(super) head: Vec<Vec3>,
+    /// The velocities the PPE source's divergence reads with `ppe_walls = "predicted"`
+    /// (crate::mps::ppe_rows::predicted_velocities), ghosts included.
+    pub(super) div_vel: Vec<Vec3>,
     pub(super) ppe: PpeSolver<'p>,
     pub(super) halo_width: f64,
     /// Neighbours within the number-density radius in the ideal lattice (collapse test).
@@ -392,6 +395,7 @@ impl<'p> Fluid<'p> {
             sys: PpeSystem::default(),
             solution: Vec::new(),
             head: Vec::new(),
+            div_vel: Vec::new(),
             ppe,
             halo_width,
             count0,

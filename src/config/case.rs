@@ -7,8 +7,8 @@
 use super::schemes::{default_gradient, default_guess, default_wall_pressure};
 pub use super::schemes::{
     CollisionModel, DsWalls, DtPolicy, GradientModel, InitialGuess, InitialPressure, ListRebuild,
-    PpeWalls, ShiftingModel, SideWalls, SurfacePressure, Turbulence, WallFrame, WallPressure,
-    SPS_CS_GOTOH,
+    PpeSurface, PpeWalls, ShiftingModel, SideWalls, SurfacePressure, Turbulence, WallFrame,
+    WallPressure, SPS_CS_GOTOH,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -266,6 +266,10 @@ pub struct NumericsSpec {
     /// or "hydrostatic" (the Neumann condition of the extrapolated wall pressure).
     #[serde(default)]
     pub ppe_walls: PpeWalls,
+    /// The PPE Laplacian where the free surface cuts its support: "cut" (the particles present) or
+    /// "filled" (the missing share at P = 0).
+    #[serde(default)]
+    pub ppe_surface: PpeSurface,
     /// dt_policy = "cfl": a step in which a particle moves more than half a spacing is taken again
     /// with half the dt, up to this many times (0: it stops the run).
     #[serde(default = "default_max_retries")]

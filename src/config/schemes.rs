@@ -38,6 +38,19 @@ impl PpeWalls {
     }
 }
 
+/// The PPE Laplacian's support where the free surface cuts it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PpeSurface {
+    /// The Laplacian sums over the particles present: beyond the surface the support is empty, which
+    /// reads as dP/dn = 0 there and lifts the rows below the surface (docs/stability.md section 14).
+    #[default]
+    Cut,
+    /// In the rows of unknowns with a surface particle within the Laplacian radius, the support's
+    /// missing share n0 - sum_j W(r_ij) counts as neighbours at P = 0, the air beyond the surface.
+    Filled,
+}
+
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum InitialPressure {

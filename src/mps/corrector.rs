@@ -5,7 +5,7 @@
 use crate::base::geometry::{Pose, Vec3};
 use crate::config::case::GradientModel;
 use crate::mps::operators::{
-    blended_gradient, gradient, kernel_of_r2, laplacian_sum_listed, NearPairs,
+    blended_gradient, gradient, kernel_of_r2, laplacian_sum_listed, surface_gradient, NearPairs,
 };
 use crate::mps::ppe_rows::PpeRole;
 use crate::mps::step::{Fluid, StepReport};
@@ -46,6 +46,11 @@ impl Fluid<'_> {
                     Near::Wall if prm.wall_pmin_fraction < 1.0 => {
                         let theta = prm.wall_pmin_fraction;
                         blended_gradient(pos, pressure, i, js, ws, theta, d_over_n0)
+                    }
+                    Near::Surface => {
+                        let kind = &self.p.kind;
+                        let is_fluid = |j: usize| kind[j] == Kind::Fluid;
+                        surface_gradient(pos, pressure, is_fluid, i, js, ws, d_over_n0)
                     }
                     near => {
                         let model = prm.gradient.at(near != Near::Neither);

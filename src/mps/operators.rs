@@ -314,6 +314,28 @@ pub fn blended_gradient(
     gradient_from(pos, p, i, js, ws, -base, true, d_over_n0)
 }
 
+/// The corrected gradient with P_ij = P_j - P_min,i, P_min,i the least pressure of i and of its
+/// neighbours that are fluid (`is_fluid`): `corrected_interior` beside the free surface. A wall's
+/// extrapolated pressure is clamped at 0 above the water, below the surface's Dirichlet value when
+/// that is not zero (`half_spacing`), and would lower the repulsion's reference at the contact line
+/// alone (docs/stability.md section 14).
+pub fn surface_gradient(
+    pos: &[Vec3],
+    p: &[f64],
+    is_fluid: impl Fn(usize) -> bool,
+    i: usize,
+    js: &[u32],
+    ws: &[f64],
+    d_over_n0: f64,
+) -> Vec3 {
+    let base = js
+        .iter()
+        .map(|&j| j as usize)
+        .filter(|&j| is_fluid(j))
+        .fold(p[i], |m, j| m.min(p[j]));
+    gradient_from(pos, p, i, js, ws, -base, true, d_over_n0)
+}
+
 /// D/n0 sum_j (P_j + offset) / r_ij^2 (r_j - r_i) W(r_ij), times C_i when `corrected`.
 #[allow(clippy::too_many_arguments)]
 fn gradient_from(
@@ -669,6 +691,35 @@ mod operator_tests {
                     "D={dim}, theta {theta}: {g:?} against {want:?}"
                 );
             }
+            // Beside the surface P_min is over the fluid: with every neighbour fluid it is the
+            // P_min form; with the neighbours of odd id walls at P = 0 it is that form measured
+            // from the fluid's least pressure, not from the walls' 0.
+            let all = surface_gradient(&pos, &p, |_| true, i, js, ws, d_over_n0);
+            assert!((all - pmin).norm() < 1e-12 * a.norm(), "D={dim}: {all:?}");
+            let is_fluid = |j: usize| j % 2 == 0 || j == i;
+            let mut q = p.clone();
+            for &j in js {
+                if !is_fluid(j as usize) {
+                    q[j as usize] = 0.0;
+                }
+            }
+            let pm_f = js
+                .iter()
+                .map(|&j| j as usize)
+                .filter(|&j| is_fluid(j))
+                .fold(q[i], |m, j| m.min(q[j]));
+            let ones = vec![1.0; pos.len()];
+            let s = gradient(&pos, &ones, i, js, ws, GradientModel::ZhangWan, d_over_n0) * 0.5;
+            let cm = correction_matrix(&pos, i, js, ws, d_over_n0).unwrap();
+            let walls_min = gradient(&pos, &q, i, js, ws, GradientModel::CorrectedPmin, d_over_n0);
+            let want = walls_min - cm * s * pm_f;
+            let g = surface_gradient(&pos, &q, is_fluid, i, js, ws, d_over_n0);
+            assert!(pm_f > 1.0, "D={dim}: the fluid's least pressure {pm_f}");
+            assert!(
+                (g - want).norm() < 1e-9 * want.norm(),
+                "D={dim}: {g:?} against {want:?}"
+            );
+            assert!((g - walls_min).norm() > 1e-3 * want.norm(), "D={dim}");
         }
     }
 }

@@ -99,6 +99,9 @@ pub struct RowConstants {
     pub rho: f64,
     /// s.
     pub dt: f64,
+    /// n0 of the Laplacian radius with `ppe_surface = "filled"`: a row beside the surface counts the
+    /// missing share n0 - sum_j W(r_ij) of its support as neighbours at P = 0.
+    pub filled_n0: Option<f64>,
 }
 
 /// The row of unknown i into `row` (column, value), sorted by column, and its right-hand side.
@@ -109,7 +112,9 @@ pub struct RowConstants {
 /// the divergence over the pairs `near` (neighbours, weights) of the number-density radius. With a
 /// `head`, a [`NEUMANN`] wall or dummy j adds a_ij (P_j - P_i) with P_j - P_i = head_j . (r_j - r_i)
 /// (known) to the right-hand side: the Neumann condition dP/dn = rho (g - a) . n that the extrapolated
-/// wall pressure and the gradient use.
+/// wall pressure and the gradient use. With `filled_n0` and a [`DIRICHLET`] j among the pairs, the
+/// support's missing share n0 - sum_j W(r_ij) (all pairs, walls included) enters as neighbours at
+/// P = 0: the diagonal gains its a.
 pub fn build_row(
     d: &RowData,
     c: &RowConstants,
@@ -121,11 +126,14 @@ pub fn build_row(
     let div = divergence(d.pos, d.vel, i, near.0, near.1, c.d_over_n0);
     let mut diag = c.kc;
     let mut known = 0.0;
+    let (mut support, mut beside_surface) = (0.0, false);
     row.clear();
     row.push((d.code[i], 0.0));
     for (&j, &wl) in lap.0.iter().zip(lap.1) {
         let j = j as usize;
         let role = PpeRole::of(d.code[j]);
+        support += wl;
+        beside_surface |= role == PpeRole::Dirichlet;
         if role == PpeRole::Neumann {
             if let Some(head) = d.head {
                 known += c.lap_factor * wl * head[j].dot(&(d.pos[j] - d.pos[i]));
@@ -140,6 +148,9 @@ pub fn build_row(
                 _ => known += a * d.dirichlet[j],
             }
         }
+    }
+    if let Some(n0) = c.filled_n0.filter(|_| beside_surface) {
+        diag += c.lap_factor * (n0 - support).max(0.0);
     }
     row[0].1 = diag;
     // The lists' id order usually gives the columns in order already: then the diagonal only moves
@@ -259,6 +270,7 @@ impl Fluid<'_> {
             gamma: prm.gamma,
             rho: prm.density,
             dt,
+            filled_n0: prm.ppe_surface_filled.then_some(self.lap.n0),
         };
         let d = RowData {
             pos: &self.p.pos,
@@ -438,6 +450,7 @@ mod tests {
             gamma: 0.5,
             rho: 2.0,
             dt: 0.1,
+            filled_n0: None,
         };
         // The divergence pairs, weights given: 2 (1 . 1) + 1 (2 . 1) + 1 (3 . -1) = 1, times D/n0 = 0.5.
         let near: (&[u32], &[f64]) = (&[1, 2, 3], &[2.0, 1.0, 1.0]);
@@ -491,6 +504,38 @@ mod tests {
         let rhs_p = build_row(&dp, &c, 0, near, (lap.j(), lap.w()), &mut row_p);
         assert_eq!(row_p, row);
         assert!((rhs_p - 1057.75).abs() < 1e-12 * 1057.75, "rhs {rhs_p}");
+
+        // A filled surface: the support holds W = 1 + 1 + 1 (the Neumann wall counts) + 3/17, so
+        // against n0 = 5 the share 31/17 is missing, and the diagonal gains 2 (31/17) for neighbours
+        // at P = 0; the rhs is unchanged. Without the Dirichlet neighbour, or with no share missing,
+        // the row is the cut one.
+        let filled = RowConstants {
+            filled_n0: Some(5.0),
+            ..c
+        };
+        let mut row_f = Vec::new();
+        let rhs_f = build_row(&d, &filled, 0, near, (lap.j(), lap.w()), &mut row_f);
+        let diag_f = row_f.iter().find(|e| e.0 == 5).map(|e| e.1);
+        let want_f = 10.0 + 2.0 + 2.0 + 6.0 / 17.0 + 62.0 / 17.0;
+        assert!(
+            diag_f.is_some_and(|v| (v - want_f).abs() < 1e-12 * want_f),
+            "{row_f:?}"
+        );
+        assert_eq!(rhs_f, rhs);
+        let full = RowConstants {
+            filled_n0: Some(3.0),
+            ..c
+        };
+        build_row(&d, &full, 0, near, (lap.j(), lap.w()), &mut row_f);
+        assert_eq!(row_f, row);
+        let mut code_i = code;
+        code_i[2] = 8;
+        let di = RowData { code: &code_i, ..d };
+        let mut row_i = Vec::new();
+        build_row(&di, &c, 0, near, (lap.j(), lap.w()), &mut row_i);
+        let mut row_if = Vec::new();
+        build_row(&di, &filled, 0, near, (lap.j(), lap.w()), &mut row_if);
+        assert_eq!(row_if, row_i);
     }
 
     /// Water at rest on a resting floor: after the predictor every fluid particle has u* = dt g. With

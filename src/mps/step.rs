@@ -10,7 +10,7 @@
 
 use crate::base::geometry::{Pose, TankBox, Vec3};
 use crate::config::case::{
-    Case, CollisionModel, DsWalls, GradientModel, PpeWalls, ShiftingModel, SideWalls,
+    Case, CollisionModel, DsWalls, GradientModel, PpeSurface, PpeWalls, ShiftingModel, SideWalls,
     SurfacePressure, Turbulence, WallFrame, WallPressure, SPS_CS_GOTOH,
 };
 use crate::mps::cells::Grid;
@@ -61,6 +61,9 @@ pub struct FluidParams {
     pub ppe_wall_head: bool,
     /// Those walls enter the source's divergence with u + dt (g - a) (`ppe_walls = "predicted"`).
     pub ppe_wall_predicted: bool,
+    /// Rows beside the free surface count the support's missing share at P = 0
+    /// (`ppe_surface = "filled"`).
+    pub ppe_surface_filled: bool,
     pub gradient: GradientModel,
     /// theta of `numerics.wall_pmin_fraction`.
     pub wall_pmin_fraction: f64,
@@ -124,6 +127,7 @@ impl FluidParams {
             ppe_wall_head: n.ppe_walls.has_head() && n.wall_pressure != WallPressure::Ppe,
             ppe_wall_predicted: n.ppe_walls == PpeWalls::Predicted
                 && n.wall_pressure != WallPressure::Ppe,
+            ppe_surface_filled: n.ppe_surface == PpeSurface::Filled,
             gradient: n.gradient,
             wall_pmin_fraction: n.wall_pmin_fraction,
             collision_distance: n.collision_distance * l0,

@@ -696,7 +696,7 @@ mod operator_tests {
             // from the fluid's least pressure, not from the walls' 0.
             let all = surface_gradient(&pos, &p, |_| true, i, js, ws, d_over_n0);
             assert!((all - pmin).norm() < 1e-12 * a.norm(), "D={dim}: {all:?}");
-            let is_fluid = |j: usize| j % 2 == 0 || j == i;
+            let is_fluid = |j: usize| j.is_multiple_of(2) || j == i;
             let mut q = p.clone();
             for &j in js {
                 if !is_fluid(j as usize) {

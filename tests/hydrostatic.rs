@@ -526,3 +526,92 @@ fn predicted_walls_leave_the_bottom_row_at_rest() {
     }
     assert!(checked >= 4, "{checked} snapshots at 1-3 s");
 }
+
+/// The free surface of `cases/still_water_2d.toml` over its first second, from zero pressure, 1 rank
+/// (docs/stability.md section 14). Two bounds, at the snapshots of 0.5 and 1 s:
+/// - the three top rows of the lattice, more than 0.1 m from the end walls, keep their mean height
+///   within 0.1 l0 of where they started (measured within 0.042 l0). With `ppe_surface = "cut"` the
+///   rows' missing support reads as dP/dn = 0 beyond the surface, over-pressures them, and the top
+///   row rises 0.27 l0 by 0.5 s;
+/// - the fluid within 3 l0 of the level and of an end wall stays below 20 mm/s rms (measured 9.5 and
+///   10.3 mm/s). With the walls in P_min, their extrapolated pressure clamped at 0 above the water
+///   sits below the half-spacing surface value and drives the contact lines to 42-63 mm/s.
+#[test]
+fn surface_rows_hold_their_height_and_the_contact_lines_stay_quiet() {
+    let (l0, level) = (0.004, 0.092);
+    let dir = common::scratch("still_water_surface");
+    let out = common::run(
+        0,
+        &[
+            "run",
+            "cases/still_water_2d.toml",
+            "-q",
+            "--out",
+            dir.to_str().unwrap(),
+            "--set",
+            "numerics.end_time=1.0",
+        ],
+        300,
+    );
+    assert!(out.status.success(), "{}", common::text(&out));
+    let snaps = snapshots(&dir);
+    let first = read_snapshot(&snaps[0]).expect("snapshot");
+    let dim = first.dim;
+    let fluid = |s: &mps_petsc::io::SnapshotOwned| -> std::collections::HashMap<u64, [f64; 4]> {
+        let vel = s.velocity.as_deref().expect("velocity");
+        (0..s.kind.len())
+            .filter(|&k| s.kind[k] == 0)
+            .map(|k| {
+                let (x, y) = (s.position[k * dim], s.position[k * dim + 1]);
+                (s.id[k], [x, y, vel[k * dim], vel[k * dim + 1]])
+            })
+            .collect()
+    };
+    let start = fluid(&first);
+    let xs = || start.values().map(|p| p[0]);
+    let left = xs().fold(f64::INFINITY, f64::min) - 0.5 * l0;
+    let right = xs().fold(f64::NEG_INFINITY, f64::max) + 0.5 * l0;
+    let top_row = (level / l0).round() as i64 - 1;
+    let mut checked = 0;
+    for path in &snaps[1..] {
+        let s = read_snapshot(path).expect("snapshot");
+        let now = fluid(&s);
+        for depth in 0..3 {
+            let row = top_row - depth;
+            let rises: Vec<f64> = start
+                .iter()
+                .filter(|(_, p)| {
+                    (p[1] / l0).floor() as i64 == row && p[0] - left > 0.1 && right - p[0] > 0.1
+                })
+                .filter_map(|(id, p)| now.get(id).map(|q| (q[1] - p[1]) / l0))
+                .collect();
+            assert!(rises.len() > 150, "row {row}: {} particles", rises.len());
+            let rise = rises.iter().sum::<f64>() / rises.len() as f64;
+            println!("t {:.2} s: row {row} risen {rise:+.3} l0", s.time_s);
+            assert!(
+                rise.abs() <= 0.1,
+                "t = {} s: row {row} moved {rise} l0",
+                s.time_s
+            );
+        }
+        let contact: Vec<f64> = now
+            .values()
+            .filter(|q| level - q[1] < 3.0 * l0 && (q[0] - left).min(right - q[0]) < 3.0 * l0)
+            .map(|q| q[2] * q[2] + q[3] * q[3])
+            .collect();
+        assert!(contact.len() >= 10, "{} contact particles", contact.len());
+        let rms = (contact.iter().sum::<f64>() / contact.len() as f64).sqrt();
+        println!(
+            "t {:.2} s: contact lines at {:.2} mm/s rms",
+            s.time_s,
+            rms * 1e3
+        );
+        assert!(
+            rms <= 0.02,
+            "t = {} s: contact lines at {rms} m/s",
+            s.time_s
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 2, "snapshots at 0.5 and 1 s");
+}

@@ -122,9 +122,9 @@ pub enum GradientModel {
     /// arrangement with full support (docs/method.md, "Corrected gradient").
     Corrected,
     /// `Corrected` where neither a free-surface particle nor a wall is within the radius,
-    /// `CorrectedPmin` near them, where the P_min repulsion holds the particles apart; beside a wall
-    /// only the share `numerics.wall_pmin_fraction` of that repulsion (docs/method.md, "Corrected
-    /// gradient").
+    /// `CorrectedPmin` near them, where the P_min repulsion holds the particles apart (beside the
+    /// surface with P_min over the fluid); beside a wall only the share `numerics.wall_pmin_fraction`
+    /// of that repulsion (docs/method.md, "Corrected gradient").
     CorrectedInterior,
 }
 

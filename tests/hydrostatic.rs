@@ -352,13 +352,14 @@ fn snapshots(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
 }
 
 /// Still water for 20 s at the CFL step with the consistent gradient (`cases/still_water_2d.toml`: the
-/// exact P_j - P_i inside, a tenth of the P_min repulsion at the walls, the walls' head in the PPE
-/// rows), from zero pressure, 1 rank, a snapshot every 0.5 s. Every snapshot from 0.5 s on must hold
-/// the pressure of the particles deeper than 3 l0 within 1.5% (L2) of rho g (h - y) (measured
-/// 0.24-0.74%). The fluid's rms speed must stay below 6 mm/s from 1 s on (measured 4.0-4.9 mm/s over
-/// 1-3 s, while the square lattice gives way), below 4 mm/s from 5 s on (2.9-3.5), and not grow: its
-/// mean over 15-20 s within 1.2x its mean over 5-10 s (measured 1.01x). docs/stability.md section 12 has the figures and
-/// the 2 mm/s target, which this scheme misses by 1.7-2.5x.
+/// exact P_j - P_i inside, 3% of the P_min repulsion at the walls, predicted walls, the zero at the
+/// water's top and the filled surface support), from zero pressure, 1 rank, a snapshot every 0.5 s.
+/// Every snapshot from 0.5 s on must hold the pressure of the particles deeper than 3 l0 within 1.5%
+/// (L2) of rho g (h - y) (measured 0.32-0.60%). The fluid's rms speed must stay below 5 mm/s from 1 s
+/// on (measured 2.6-4.0 mm/s over 1-4 s, while the square lattice's top rows give way), below 2.5 mm/s
+/// from 5 s on (1.31-2.17), and not grow: its mean over 15-20 s within 1.2x its mean over 5-10 s
+/// (measured 0.83x). docs/stability.md section 14 has the figures; the 2 mm/s target holds from 5.5 s
+/// on, not from 1 s.
 #[test]
 fn still_water_2d_twenty_seconds_at_the_cfl_step() {
     let (l0, level, rho, g) = (0.004, 0.092, 998.0, 9.81);
@@ -406,10 +407,10 @@ fn still_water_2d_twenty_seconds_at_the_cfl_step() {
             assert!(l2 <= 0.015, "t = {t} s: pressure L2 error {l2} above 1.5%");
         }
         if t >= 1.0 - 1e-9 {
-            assert!(rms <= 6e-3, "t = {t} s: rms speed {rms} m/s above 6 mm/s");
+            assert!(rms <= 5e-3, "t = {t} s: rms speed {rms} m/s above 5 mm/s");
         }
         if t >= 5.0 - 1e-9 {
-            assert!(rms <= 4e-3, "t = {t} s: rms speed {rms} m/s above 4 mm/s");
+            assert!(rms <= 2.5e-3, "t = {t} s: rms speed {rms} m/s above 2.5 mm/s");
         }
         rms_at.push((t, rms));
     }
@@ -439,8 +440,8 @@ fn still_water_2d_twenty_seconds_at_the_cfl_step() {
 /// row rises 0.2-0.3 l0, and the shift's floor pushes it back each step: it keeps a mean upward
 /// velocity of 6-8 mm/s while it stays in place (docs/stability.md section 13). Bounds, over the
 /// snapshots at 1-3 s, on the fluid of the bottom row more than 4 l0 from the end walls: mean height
-/// within 0.1 l0 of the lattice's 0.5 l0 (measured 0.509-0.515), mean vertical velocity within 1 mm/s
-/// of zero (measured 0.20-0.43 mm/s).
+/// within 0.1 l0 of the lattice's 0.5 l0 (measured 0.507-0.508), mean vertical velocity within 1 mm/s
+/// of zero (measured 0.13-0.26 mm/s).
 #[test]
 fn predicted_walls_leave_the_bottom_row_at_rest() {
     let l0 = 0.004;

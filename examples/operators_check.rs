@@ -15,10 +15,9 @@
 use mpi::traits::*;
 use mps_petsc::base::geometry::{Pose, Vec3};
 use mps_petsc::config::case::{Case, GradientModel};
+use mps_petsc::mps::gradient::gradient;
 use mps_petsc::mps::neighbors::{NeighborList, WeightedList};
-use mps_petsc::mps::operators::{
-    divergence, gradient, kernel, laplacian_sum, LatticeConstants, NearPairs,
-};
+use mps_petsc::mps::operators::{divergence, kernel, laplacian_sum, LatticeConstants, NearPairs};
 use mps_petsc::mps::surface::density_and_asymmetry;
 use mps_petsc::parallel::domain::Domain;
 use mps_petsc::particles::{build_lattice, Kind, Particles};

@@ -410,7 +410,10 @@ fn still_water_2d_twenty_seconds_at_the_cfl_step() {
             assert!(rms <= 5e-3, "t = {t} s: rms speed {rms} m/s above 5 mm/s");
         }
         if t >= 5.0 - 1e-9 {
-            assert!(rms <= 2.5e-3, "t = {t} s: rms speed {rms} m/s above 2.5 mm/s");
+            assert!(
+                rms <= 2.5e-3,
+                "t = {t} s: rms speed {rms} m/s above 2.5 mm/s"
+            );
         }
         rms_at.push((t, rms));
     }

@@ -4,9 +4,8 @@
 
 use crate::base::geometry::{Pose, Vec3};
 use crate::config::case::GradientModel;
-use crate::mps::operators::{
-    blended_gradient, gradient, kernel_of_r2, laplacian_sum_listed, surface_gradient, NearPairs,
-};
+use crate::mps::gradient::{blended_gradient, gradient, surface_gradient};
+use crate::mps::operators::{kernel_of_r2, laplacian_sum_listed, NearPairs};
 use crate::mps::ppe_rows::PpeRole;
 use crate::mps::step::{Fluid, StepReport};
 use crate::mps::turbulence::pair_viscosity;

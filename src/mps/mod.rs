@@ -15,7 +15,8 @@
 //! - `turbulence.rs`: the sub-particle-scale eddy viscosity (Gotoh et al. 2001) of the predictor.
 //! - `guards.rs`: collisions, the wall no-penetration guard, the per-particle failure checks.
 //! - `diagnostics.rs`: the global reductions of the step's report.
-//! - `operators.rs`: the kernel, the lattice constants, the gradient, Laplacian and divergence.
+//! - `operators.rs`: the kernel, the lattice constants, the Laplacian and the divergence.
+//! - `gradient.rs`: the pressure gradient's forms and the corrective matrix.
 //! - `neighbors.rs`: cell-linked-list neighbour search and the weighted pair lists.
 //! - `cells.rs`: the grid and the binning of the candidates into its cells, for the search.
 //! - `verlet.rs`: when the lists, ghosts and ownership are rebuilt (a Verlet skin), and the ghost
@@ -26,6 +27,7 @@ pub mod cells;
 pub mod corrector;
 pub mod diagnostics;
 pub mod fault;
+pub mod gradient;
 pub mod guards;
 pub mod neighbors;
 pub mod operators;

@@ -351,6 +351,24 @@ fn snapshots(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
     snaps
 }
 
+/// `cases/still_water_2d.toml` run to `end` s on 1 rank in a scratch directory `name`: its snapshots.
+fn still_water_2d(name: &str, end: f64) -> Vec<std::path::PathBuf> {
+    let dir = common::scratch(name);
+    let end = format!("numerics.end_time={end}");
+    let args = [
+        "run",
+        "cases/still_water_2d.toml",
+        "-q",
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        &end,
+    ];
+    let out = common::run(0, &args, 300);
+    assert!(out.status.success(), "{}", common::text(&out));
+    snapshots(&dir)
+}
+
 /// Still water for 20 s at the CFL step with the consistent gradient (`cases/still_water_2d.toml`: the
 /// exact P_j - P_i inside, 3% of the P_min repulsion at the walls, predicted walls, the zero at the
 /// water's top and the filled surface support), from zero pressure, 1 rank, a snapshot every 0.5 s.
@@ -448,26 +466,7 @@ fn still_water_2d_twenty_seconds_at_the_cfl_step() {
 #[test]
 fn predicted_walls_leave_the_bottom_row_at_rest() {
     let l0 = 0.004;
-    let dir = common::scratch("still_water_predicted");
-    let out = common::run(
-        0,
-        &[
-            "run",
-            "cases/still_water_2d.toml",
-            "-q",
-            "--out",
-            dir.to_str().unwrap(),
-            "--set",
-            "numerics.end_time=3.0",
-            "--set",
-            "numerics.ppe_walls=predicted",
-            "--set",
-            "numerics.wall_pmin_fraction=0.03",
-        ],
-        300,
-    );
-    assert!(out.status.success(), "{}", common::text(&out));
-    let snaps = snapshots(&dir);
+    let snaps = still_water_2d("still_water_predicted", 3.0);
     let first = read_snapshot(&snaps[0]).expect("snapshot");
     let dim = first.dim;
     let fluid_xy = |s: &mps_petsc::io::SnapshotOwned| -> Vec<(f64, f64, f64)> {
@@ -543,22 +542,7 @@ fn predicted_walls_leave_the_bottom_row_at_rest() {
 #[test]
 fn surface_rows_hold_their_height_and_the_contact_lines_stay_quiet() {
     let (l0, level) = (0.004, 0.092);
-    let dir = common::scratch("still_water_surface");
-    let out = common::run(
-        0,
-        &[
-            "run",
-            "cases/still_water_2d.toml",
-            "-q",
-            "--out",
-            dir.to_str().unwrap(),
-            "--set",
-            "numerics.end_time=1.0",
-        ],
-        300,
-    );
-    assert!(out.status.success(), "{}", common::text(&out));
-    let snaps = snapshots(&dir);
+    let snaps = still_water_2d("still_water_surface", 1.0);
     let first = read_snapshot(&snaps[0]).expect("snapshot");
     let dim = first.dim;
     let fluid = |s: &mps_petsc::io::SnapshotOwned| -> std::collections::HashMap<u64, [f64; 4]> {

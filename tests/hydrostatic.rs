@@ -373,10 +373,10 @@ fn still_water_2d(name: &str, end: f64) -> Vec<std::path::PathBuf> {
 /// exact P_j - P_i inside, 3% of the P_min repulsion at the walls, predicted walls, the zero at the
 /// water's top and the filled surface support), from zero pressure, 1 rank, a snapshot every 0.5 s.
 /// Every snapshot from 0.5 s on must hold the pressure of the particles deeper than 3 l0 within 1.5%
-/// (L2) of rho g (h - y) (measured 0.32-0.60%). The fluid's rms speed must stay below 5 mm/s from 1 s
+/// (L2) of rho g (h - y) (measured 0.53-0.97%). The fluid's rms speed must stay below 5 mm/s from 1 s
 /// on (measured 2.6-4.0 mm/s over 1-4 s, while the square lattice's top rows give way), below 2.5 mm/s
 /// from 5 s on (1.31-2.17), and not grow: its mean over 15-20 s within 1.2x its mean over 5-10 s
-/// (measured 0.83x). docs/stability.md section 14 has the figures; the 2 mm/s target holds from 5.5 s
+/// (measured 0.81x). docs/stability.md section 14 has the figures; the 2 mm/s target holds from 5.5 s
 /// on, not from 1 s.
 #[test]
 fn still_water_2d_twenty_seconds_at_the_cfl_step() {

@@ -167,6 +167,10 @@ pub struct FluidSpec {
     /// The pressure a fresh run starts from.
     #[serde(default)]
     pub initial_pressure: InitialPressure,
+    /// The top rows of the water block stacked staggered: every other row from the top, starting
+    /// with the second, shifted by l0/2 along x (0: the square lattice throughout).
+    #[serde(default)]
+    pub staggered_rows: usize,
     /// The turbulence model: none, or the SPS eddy viscosity.
     #[serde(default)]
     pub turbulence: Turbulence,

@@ -168,6 +168,13 @@ impl Case {
         if f.fill_height > 0.0 && f.fill_height < n.l0 {
             return Err(self.bad("fluid.fill_height", "is below one particle spacing l0"));
         }
+        let rows = (f.fill_height / n.l0).round() as usize;
+        if f.staggered_rows > rows {
+            return Err(self.bad(
+                "fluid.staggered_rows",
+                format!("{} is more than the fill's {rows} rows", f.staggered_rows),
+            ));
+        }
         if let Some([x0, x1]) = f.region_x {
             if !(x0.is_finite() && x1.is_finite() && x0 >= 0.0 && x1 <= t.length && x1 > x0) {
                 return Err(self.bad(

@@ -279,6 +279,12 @@ pub fn build_lattice(case: &Case, pose0: &Pose) -> (Particles, BoundaryLayers) {
             }
             level = hi;
         }
+        // The top `staggered_rows` rows of the fill, every other one from the second: no particle
+        // square above another there, where the P_min repulsion shears square stacking (docs/stability.md
+        // section 14). A shifted row's last particle would sit at x1, on the wall surface: it is left out.
+        let top_row = (fill / l0).round() as i64 - 1;
+        let staggered_rows = case.fluid.staggered_rows as i64;
+        let staggered = |j: i64| j > top_row - staggered_rows && (top_row - j) % 2 == 1;
         let mut id = 0u64;
         // Without fluid.region_z the fluid fills the lattice's breadth (round(breadth / l0) cells, like x):
         // 62 mm at 4 mm is 15.5 l0, and cutting at the breadth itself left an empty column at the back wall.
@@ -289,7 +295,13 @@ pub fn build_lattice(case: &Case, pose0: &Pose) -> (Particles, BoundaryLayers) {
             }
             for j in 0..ny {
                 for i in 0..nx {
-                    let b = Vec3::new(coord(i), coord(j), zc(k));
+                    let mut b = Vec3::new(coord(i), coord(j), zc(k));
+                    if staggered(j) {
+                        b.x += 0.5 * l0;
+                        if b.x > x1 - 0.75 * l0 {
+                            continue;
+                        }
+                    }
                     let w = pose0.to_world(&b);
                     let inside = if pose0.phi == 0.0 {
                         in_region(b.x, b.y) && b.y < fill
@@ -385,5 +397,48 @@ mod tests {
             );
             assert!(f.active <= f.particles(), "{file}");
         }
+    }
+
+    /// `fluid.staggered_rows = 3` on the 2D still-water tank (23 rows of 225): the top row and the third
+    /// keep the lattice's x = (i + 1/2) l0, the second is shifted to (i + 1) l0 and drops the particle
+    /// that would sit on the far wall, and the rows below are untouched. Asking for more rows than the
+    /// fill holds is an error that names the key.
+    #[test]
+    fn staggered_rows_shift_every_other_top_row() {
+        let c = case("still_water_2d.toml", &["fluid.staggered_rows=3"]);
+        let l0 = c.numerics.l0;
+        let pose = Pose::new(0.0, 0.0, roll_axis(&c));
+        let (p, _) = build_lattice(&c, &pose);
+        let row = |j: i64| -> Vec<f64> {
+            let mut xs: Vec<f64> = (0..p.len())
+                .filter(|&k| p.kind[k] == Kind::Fluid && (p.pos[k].y / l0).floor() as i64 == j)
+                .map(|k| p.pos[k].x / l0)
+                .collect();
+            xs.sort_by(f64::total_cmp);
+            xs
+        };
+        for (j, count, first) in [
+            (22, 225, 0.5),
+            (21, 224, 1.0),
+            (20, 225, 0.5),
+            (19, 225, 0.5),
+        ] {
+            let xs = row(j);
+            assert_eq!(xs.len(), count, "row {j}");
+            assert!(
+                (xs[0] - first).abs() < 1e-9,
+                "row {j} starts at {} l0",
+                xs[0]
+            );
+            assert!(
+                xs.windows(2).all(|w| (w[1] - w[0] - 1.0).abs() < 1e-9),
+                "row {j}"
+            );
+        }
+        assert_eq!(p.counts_owned().fluid, 23 * 225 - 1);
+        let set = vec!["fluid.staggered_rows=24".to_string()];
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/still_water_2d.toml");
+        let err = Case::load(&path, &set).unwrap_err().to_string();
+        assert!(err.contains("fluid.staggered_rows"), "{err}");
     }
 }

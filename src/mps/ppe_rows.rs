@@ -126,14 +126,11 @@ pub fn build_row(
     let div = divergence(d.pos, d.vel, i, near.0, near.1, c.d_over_n0);
     let mut diag = c.kc;
     let mut known = 0.0;
-    let (mut support, mut beside_surface) = (0.0, false);
     row.clear();
     row.push((d.code[i], 0.0));
     for (&j, &wl) in lap.0.iter().zip(lap.1) {
         let j = j as usize;
         let role = PpeRole::of(d.code[j]);
-        support += wl;
-        beside_surface |= role == PpeRole::Dirichlet;
         if role == PpeRole::Neumann {
             if let Some(head) = d.head {
                 known += c.lap_factor * wl * head[j].dot(&(d.pos[j] - d.pos[i]));
@@ -149,8 +146,12 @@ pub fn build_row(
             }
         }
     }
-    if let Some(n0) = c.filled_n0.filter(|_| beside_surface) {
-        diag += c.lap_factor * (n0 - support).max(0.0);
+    // A second pass over the pairs, only with a filled surface: the default rows stay as they were.
+    if let Some(n0) = c.filled_n0 {
+        let dirichlet = |&j: &u32| PpeRole::of(d.code[j as usize]) == PpeRole::Dirichlet;
+        if lap.0.iter().any(dirichlet) {
+            diag += c.lap_factor * (n0 - lap.1.iter().sum::<f64>()).max(0.0);
+        }
     }
     row[0].1 = diag;
     // The lists' id order usually gives the columns in order already: then the diagonal only moves

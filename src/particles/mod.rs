@@ -371,7 +371,7 @@ mod tests {
     }
 
     /// The estimate's particle counts are the lattice generator's, for level starts in 2D and 3D with
-    /// and without a lid, with a partial fluid region (dam break), and with a length that is not a
+    /// and without a lid, with a partial fluid region (dam break), with staggered top rows, and with a length that is not a
     /// multiple of l0 (0.9 m at 8 mm is 112.5 cells): the count is what the memory scales with, so it
     /// must be exact, not a fit.
     #[test]
@@ -383,6 +383,8 @@ mod tests {
             ("hydrostatic_2d.toml", vec![]),
             ("antiroll.toml", vec!["numerics.l0=0.016"]),
             ("hydrostatic_3d.toml", vec![]),
+            ("still_water_2d.toml", vec!["fluid.staggered_rows=5"]),
+            ("hydrostatic_3d.toml", vec!["fluid.staggered_rows=4"]),
         ] {
             let c = case(file, &set);
             let pose = Pose::new(0.0, 0.0, roll_axis(&c));

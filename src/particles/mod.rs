@@ -371,9 +371,9 @@ mod tests {
     }
 
     /// The estimate's particle counts are the lattice generator's, for level starts in 2D and 3D with
-    /// and without a lid, with a partial fluid region (dam break), with staggered top rows, and with a length that is not a
-    /// multiple of l0 (0.9 m at 8 mm is 112.5 cells): the count is what the memory scales with, so it
-    /// must be exact, not a fit.
+    /// and without a lid, with a partial fluid region (dam break), with staggered top rows, and with a
+    /// length that is not a multiple of l0 (0.9 m at 8 mm is 112.5 cells): the count is what the memory
+    /// scales with, so it must be exact, not a fit.
     #[test]
     fn counts_match_the_lattice_generator() {
         for (file, set) in [

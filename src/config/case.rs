@@ -168,7 +168,7 @@ pub struct FluidSpec {
     #[serde(default)]
     pub initial_pressure: InitialPressure,
     /// The top rows of the water block stacked staggered: every other row from the top, starting
-    /// with the second, shifted by l0/2 along x (and along z in 3D; 0: the square lattice throughout).
+    /// with the second, shifted by l0/2 along x (0: the square lattice throughout).
     #[serde(default)]
     pub staggered_rows: usize,
     /// The turbulence model: none, or the SPS eddy viscosity.

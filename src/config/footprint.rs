@@ -106,14 +106,9 @@ pub fn estimate(case: &Case) -> Footprint {
     } else {
         1.0
     };
-    // Each shifted row of a staggered start loses its last column (and in 3D its last column across
-    // the breadth as well: particles::build_lattice).
-    let shifted_rows = ((case.fluid.staggered_rows / 2) as f64).min(fy);
-    let fluid = if dim == 3 {
-        fx * fy * fz - shifted_rows * (fx + fz - 1.0)
-    } else {
-        fx * fy - shifted_rows
-    };
+    // Each shifted row of a staggered start holds one particle fewer (particles::build_lattice).
+    let shifted_rows = (case.fluid.staggered_rows / 2) as f64;
+    let fluid = (fx * fy - shifted_rows.min(fy)) * fz;
     // Boundary: the box grown by nl layers on every side (and over the top with a lid) minus the inner box.
     let rows = ny + nl + if t.lid { nl } else { 0.0 };
     let (outer, inner) = if dim == 3 {

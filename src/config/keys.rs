@@ -91,7 +91,7 @@ pub const KEYS: &[Key] = &[
     k("fluid.side_walls", "", T("\"none\""), "2D only: the laminar shear of the front and back walls `tank.breadth` apart: `\"stokes_layer\"` (thin layers, sqrt(2 nu / omega) << breadth) or `\"channel\"` (the exact oscillating channel flow, any viscosity)"),
     k("fluid.side_wall_omega", "rad/s", Unset("the tank's first linear sloshing mode"), "frequency at which the side walls' shear is evaluated"),
     k("fluid.initial_pressure", "", T("\"hydrostatic\""), "a fresh run's pressure: `\"hydrostatic\"` (rho g depth) or `\"zero\"` (built up by the PPE alone)"),
-    k("fluid.staggered_rows", "", T("0"), "the top this many rows of the water block (tank frame, from the fill height down) stacked staggered: every other row, from the second, shifted l0/2 along x (and z in 3D), one column fewer; 0 keeps the square lattice"),
+    k("fluid.staggered_rows", "", T("0"), "the top this many rows of the water block (tank frame, from the fill height down) stacked staggered: every other row, from the second, shifted l0/2 along x, one particle fewer; 0 keeps the square lattice"),
     k("fluid.turbulence", "", T("\"none\""), "`\"sps\"`: the sub-particle-scale eddy viscosity nu_t = (Cs l0)^2 |S| (Gotoh et al. 2001) added to the viscous term"),
     k("fluid.sps_cs", "", Unset("0.1, the value of Gotoh et al. (2001)"), "Smagorinsky constant Cs of turbulence = \"sps\"; rejected without it"),
     k("numerics.dimension", "", R, "2 or 3"),

@@ -297,13 +297,8 @@ pub fn build_lattice(case: &Case, pose0: &Pose) -> (Particles, BoundaryLayers) {
                 for i in 0..nx {
                     let mut b = Vec3::new(coord(i), coord(j), zc(k));
                     if staggered(j) {
-                        // In 3D along z as well: a row shifted along x alone still stacks square
-                        // across the breadth.
                         b.x += 0.5 * l0;
-                        if dim == 3 {
-                            b.z += 0.5 * l0;
-                        }
-                        if b.x > x1 - 0.75 * l0 || (dim == 3 && b.z > z1 - 0.75 * l0) {
+                        if b.x > x1 - 0.75 * l0 {
                             continue;
                         }
                     }
@@ -408,8 +403,8 @@ mod tests {
 
     /// `fluid.staggered_rows = 3` on the 2D still-water tank (23 rows of 225): the top row and the third
     /// keep the lattice's x = (i + 1/2) l0, the second is shifted to (i + 1) l0 and drops the particle
-    /// that would sit on the far wall, and the rows below are untouched; in 3D the shift is along x
-    /// and z. Asking for more rows than the fill holds is an error that names the key.
+    /// that would sit on the far wall, and the rows below are untouched. Asking for more rows than the
+    /// fill holds is an error that names the key.
     #[test]
     fn staggered_rows_shift_every_other_top_row() {
         let c = case("still_water_2d.toml", &["fluid.staggered_rows=3"]);
@@ -443,27 +438,6 @@ mod tests {
             );
         }
         assert_eq!(p.counts_owned().fluid, 23 * 225 - 1);
-
-        // In 3D the shifted row moves along z as well and drops a column on each axis.
-        let c = case("hydrostatic_3d.toml", &["fluid.staggered_rows=2"]);
-        let l0 = c.numerics.l0;
-        let (p, _) = build_lattice(&c, &Pose::new(0.0, 0.0, roll_axis(&c)));
-        let top = (c.fluid.fill_height / l0).round() - 1.0;
-        let layer = |j: f64| -> Vec<Vec3> {
-            (0..p.len())
-                .filter(|&k| p.kind[k] == Kind::Fluid && (p.pos[k].y / l0).floor() == j)
-                .map(|k| p.pos[k] / l0)
-                .collect()
-        };
-        let (square, shifted) = (layer(top), layer(top - 1.0));
-        let on_half = |v: f64| ((v - 0.5).round() - (v - 0.5)).abs() < 1e-9;
-        assert!(square.iter().all(|r| on_half(r.x) && on_half(r.z)));
-        assert!(shifted
-            .iter()
-            .all(|r| on_half(r.x + 0.5) && on_half(r.z + 0.5)));
-        let (nx, nz) = ((c.tank.length / l0).round(), (c.tank.breadth / l0).round());
-        assert_eq!(square.len() as f64, nx * nz);
-        assert_eq!(shifted.len() as f64, (nx - 1.0) * (nz - 1.0));
         let set = vec!["fluid.staggered_rows=24".to_string()];
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/still_water_2d.toml");
         let err = Case::load(&path, &set).unwrap_err().to_string();

@@ -353,9 +353,14 @@ fn snapshots(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
 
 /// `cases/still_water_2d.toml` run to `end` s on 1 rank in a scratch directory `name`: its snapshots.
 fn still_water_2d(name: &str, end: f64) -> Vec<std::path::PathBuf> {
+    still_water_2d_with(name, end, &[])
+}
+
+/// [`still_water_2d`] with the `--set` assignments `sets`.
+fn still_water_2d_with(name: &str, end: f64, sets: &[&str]) -> Vec<std::path::PathBuf> {
     let dir = common::scratch(name);
     let end = format!("numerics.end_time={end}");
-    let args = [
+    let mut args = vec![
         "run",
         "cases/still_water_2d.toml",
         "-q",
@@ -364,6 +369,9 @@ fn still_water_2d(name: &str, end: f64) -> Vec<std::path::PathBuf> {
         "--set",
         &end,
     ];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
     let out = common::run(0, &args, 300);
     assert!(out.status.success(), "{}", common::text(&out));
     snapshots(&dir)
@@ -602,4 +610,48 @@ fn surface_rows_hold_their_height_and_the_contact_lines_stay_quiet() {
         checked += 1;
     }
     assert_eq!(checked, 2, "snapshots at 0.5 and 1 s");
+}
+
+/// Khayyer & Gotoh's higher-order operators on still water, each alone in `cases/still_water_2d.toml`,
+/// 2 s from zero pressure on 1 rank: the pressure must build up to rho g (h - y) within 1.5% (L2,
+/// particles deeper than 3 l0) at every snapshot from 0.5 s on, as with the case's own operators.
+/// Measured over 0.5-2 s: HS 0.51-0.71%, HL 0.32-0.65%. The rms speed must stay below 10 mm/s
+/// (measured at most 3.5 with HS, 6.1 with HL; docs/stability.md section 15).
+#[test]
+fn higher_order_operators_build_the_hydrostatic_pressure() {
+    let (l0, level, rho, g) = (0.004, 0.092, 998.0, 9.81);
+    for (name, set) in [
+        ("still_water_hs", "numerics.ppe_source=\"hs\""),
+        ("still_water_hl", "numerics.ppe_laplacian=\"higher_order\""),
+    ] {
+        let snaps = still_water_2d_with(name, 2.0, &[set]);
+        assert_eq!(snaps.len(), 5, "{set}: a snapshot every 0.5 s over 0-2 s");
+        for path in &snaps[1..] {
+            let s = read_snapshot(path).expect("snapshot");
+            let (dim, p) = (s.dim, s.pressure.as_deref().expect("pressure"));
+            let vel = s.velocity.as_deref().expect("velocity");
+            let (mut num, mut den, mut v2, mut n) = (0.0, 0.0, 0.0, 0usize);
+            for k in (0..s.kind.len()).filter(|&k| s.kind[k] == 0) {
+                n += 1;
+                v2 += (0..dim).map(|a| vel[k * dim + a].powi(2)).sum::<f64>();
+                let y = s.position[k * dim + 1];
+                if y < level - 3.0 * l0 {
+                    let exact = rho * g * (level - y);
+                    num += (p[k] - exact).powi(2);
+                    den += exact * exact;
+                }
+            }
+            let (t, l2, rms) = (s.time_s, (num / den).sqrt(), (v2 / n as f64).sqrt());
+            println!(
+                "{set}, t {t:4.2} s: pressure L2 {:.3}%, rms speed {:.2} mm/s",
+                l2 * 100.0,
+                rms * 1e3
+            );
+            assert!(l2 <= 0.015, "{set}, t = {t} s: pressure L2 {l2} above 1.5%");
+            assert!(
+                rms <= 0.01,
+                "{set}, t = {t} s: rms speed {rms} m/s above 10 mm/s"
+            );
+        }
+    }
 }

@@ -7,8 +7,8 @@
 use super::schemes::{default_gradient, default_guess, default_wall_pressure};
 pub use super::schemes::{
     CollisionModel, DsWalls, DtPolicy, GradientModel, InitialGuess, InitialPressure, ListRebuild,
-    PpeSurface, PpeWalls, ShiftingModel, SideWalls, SurfacePressure, Turbulence, WallFrame,
-    WallPressure, SPS_CS_GOTOH,
+    PpeLaplacian, PpeSource, PpeSurface, PpeWalls, ShiftingModel, SideWalls, SurfacePressure,
+    Turbulence, WallFrame, WallPressure, SPS_CS_GOTOH,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -274,6 +274,13 @@ pub struct NumericsSpec {
     /// "filled" (the missing share at P = 0).
     #[serde(default)]
     pub ppe_surface: PpeSurface,
+    /// The PPE Laplacian's weight: "standard" (W) or "higher_order" (Khayyer & Gotoh's HL).
+    #[serde(default)]
+    pub ppe_laplacian: PpeLaplacian,
+    /// The PPE source: "mixed" (divergence and gamma's density term), "hs" (the higher-order source
+    /// in place of the divergence) or "ecs" (HS with the error-compensating source, gamma not read).
+    #[serde(default)]
+    pub ppe_source: PpeSource,
     /// dt_policy = "cfl": a step in which a particle moves more than half a spacing is taken again
     /// with half the dt, up to this many times (0: it stops the run).
     #[serde(default = "default_max_retries")]

@@ -51,6 +51,33 @@ pub enum PpeSurface {
     Filled,
 }
 
+/// The PPE Laplacian's weight (docs/method.md "Higher-order PPE operators").
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PpeLaplacian {
+    /// Koshizuka & Oka: 2D/(n0 lambda0) sum_j (P_j - P_i) W(r_ij).
+    #[default]
+    Standard,
+    /// Khayyer & Gotoh's higher-order Laplacian (HL): the weight W'' + (D - 3) W'/r from the kernel's
+    /// derivatives, normalised on the lattice like lambda0.
+    HigherOrder,
+}
+
+/// The PPE source term (docs/method.md "Higher-order PPE operators").
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PpeSource {
+    /// (1 - gamma) rho/dt <div u*> - gamma rho/dt^2 (n* - n0)/n0.
+    #[default]
+    Mixed,
+    /// The same, with Khayyer & Gotoh's higher-order source (HS) in place of the divergence: the
+    /// number density's time derivative from the kernel's slope.
+    Hs,
+    /// HS with Khayyer & Gotoh's error-compensating source (ECS): the density term's weight follows
+    /// the particle's own compression, in place of gamma.
+    Ecs,
+}
+
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum InitialPressure {

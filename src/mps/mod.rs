@@ -16,6 +16,7 @@
 //! - `guards.rs`: collisions, the wall no-penetration guard, the per-particle failure checks.
 //! - `diagnostics.rs`: the global reductions of the step's report.
 //! - `operators.rs`: the kernel, the lattice constants, the Laplacian and the divergence.
+//! - `higher_order.rs`: Khayyer & Gotoh's higher-order Laplacian and source (HL, HS, ECS).
 //! - `gradient.rs`: the pressure gradient's forms and the corrective matrix.
 //! - `neighbors.rs`: cell-linked-list neighbour search and the weighted pair lists.
 //! - `cells.rs`: the grid and the binning of the candidates into its cells, for the search.
@@ -29,6 +30,7 @@ pub mod diagnostics;
 pub mod fault;
 pub mod gradient;
 pub mod guards;
+pub mod higher_order;
 pub mod neighbors;
 pub mod operators;
 pub mod ppe_rows;

@@ -7,7 +7,9 @@
 //! computed by hand.
 
 use crate::base::geometry::Vec3;
+use crate::config::case::PpeSource;
 use crate::mps::fault;
+use crate::mps::higher_order::{ecs_source, hl_weight, hs_divergence};
 use crate::mps::operators::{divergence, NearPairs};
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
@@ -100,8 +102,65 @@ pub struct RowConstants {
     /// s.
     pub dt: f64,
     /// n0 of the Laplacian radius with `ppe_surface = "filled"`: a row beside the surface counts the
-    /// missing share n0 - sum_j W(r_ij) of its support as neighbours at P = 0.
+    /// missing share n0 - sum_j W(r_ij) of its support as neighbours at P = 0 (with HL, of its
+    /// weights K).
     pub filled_n0: Option<f64>,
+    /// The Laplacian's pair weight.
+    pub lap_weight: LapWeight,
+    /// The source's form.
+    pub source: SourceForm,
+}
+
+/// The Laplacian's pair weight, from the pair's W of the Laplacian radius.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LapWeight {
+    /// W itself (Koshizuka & Oka).
+    Standard,
+    /// HL's K = W'' + (D - 3) W'/r (crate::mps::higher_order) of the radius `re`.
+    HigherOrder { re: f64, dim: usize },
+}
+
+impl LapWeight {
+    #[inline]
+    fn of(self, w: f64) -> f64 {
+        match self {
+            LapWeight::Standard => w,
+            LapWeight::HigherOrder { re, dim } => hl_weight(w, re, dim),
+        }
+    }
+}
+
+/// The source's form (crate::mps::higher_order for HS and ECS).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SourceForm {
+    /// (1 - gamma) rho/dt <div u*> - gamma rho/dt^2 (n* - n0)/n0.
+    Mixed,
+    /// The same with HS's divergence, of the number-density radius `re` and prefactor `factor`.
+    Hs { re: f64, factor: f64 },
+    /// ECS on HS's divergence; gamma is not read.
+    Ecs { re: f64, factor: f64 },
+}
+
+impl RowConstants {
+    /// b of lap P = b at particle i: the source `source` names, from the divergence over the pairs
+    /// `near` of the number-density radius and the compression (n*_i - n0)/n0.
+    fn source_term(&self, d: &RowData, i: usize, near: (&[u32], &[f64])) -> f64 {
+        let compress = (d.number_density[i] - self.n0) / self.n0;
+        let (div, gamma) = match self.source {
+            SourceForm::Mixed => (
+                divergence(d.pos, d.vel, i, near.0, near.1, self.d_over_n0),
+                self.gamma,
+            ),
+            SourceForm::Hs { re, factor } => {
+                (hs_divergence(d.pos, d.vel, i, near, re, factor), self.gamma)
+            }
+            SourceForm::Ecs { re, factor } => {
+                let div = hs_divergence(d.pos, d.vel, i, near, re, factor);
+                return ecs_source(self.rho, self.dt, div, compress);
+            }
+        };
+        (1.0 - gamma) * self.rho / self.dt * div - gamma * self.rho / (self.dt * self.dt) * compress
+    }
 }
 
 /// The row of unknown i into `row` (column, value), sorted by column, and its right-hand side.
@@ -123,13 +182,15 @@ pub fn build_row(
     lap: (&[u32], &[f64]),
     row: &mut Vec<(PetscInt, f64)>,
 ) -> f64 {
-    let div = divergence(d.pos, d.vel, i, near.0, near.1, c.d_over_n0);
     let mut diag = c.kc;
     let mut known = 0.0;
     row.clear();
     row.push((d.code[i], 0.0));
-    for (&j, &wl) in lap.0.iter().zip(lap.1) {
+    let mut support = 0.0;
+    for (&j, &w) in lap.0.iter().zip(lap.1) {
         let j = j as usize;
+        let wl = c.lap_weight.of(w);
+        support += wl;
         let role = PpeRole::of(d.code[j]);
         if role == PpeRole::Neumann {
             if let Some(head) = d.head {
@@ -150,7 +211,7 @@ pub fn build_row(
     if let Some(n0) = c.filled_n0 {
         let dirichlet = |&j: &u32| PpeRole::of(d.code[j as usize]) == PpeRole::Dirichlet;
         if lap.0.iter().any(dirichlet) {
-            diag += c.lap_factor * (n0 - lap.1.iter().sum::<f64>()).max(0.0);
+            diag += c.lap_factor * (n0 - support).max(0.0);
         }
     }
     row[0].1 = diag;
@@ -162,9 +223,7 @@ pub fn build_row(
     } else {
         row.sort_unstable_by_key(|e| e.0);
     }
-    let compress = (d.number_density[i] - c.n0) / c.n0;
-    let b = (1.0 - c.gamma) * c.rho / c.dt * div - c.gamma * c.rho / (c.dt * c.dt) * compress;
-    -b + c.kc * d.pressure[i] + known
+    -c.source_term(d, i, near) + c.kc * d.pressure[i] + known
 }
 
 /// The velocities the source's divergence reads with `ppe_walls = "predicted"`: u_j, and at each
@@ -238,6 +297,43 @@ impl Fluid<'_> {
         Ok(first_row)
     }
 
+    /// The rows' constants at the step `dt`, of the case's Laplacian and source.
+    fn row_constants(&self, dt: f64) -> RowConstants {
+        let prm = &self.params;
+        let hl = prm.higher_order_laplacian;
+        let (re, factor) = (self.hs.re, self.hs.source_factor);
+        RowConstants {
+            lap_factor: if hl {
+                self.hl.laplacian_factor
+            } else {
+                self.lap.laplacian_factor(prm.dim)
+            },
+            re_lap: self.lap.re,
+            d_over_n0: prm.dim as f64 / self.nd.n0,
+            n0: self.nd.n0,
+            kc: 1.0 / (prm.sound_speed * dt).powi(2),
+            gamma: prm.gamma,
+            rho: prm.density,
+            dt,
+            filled_n0: prm
+                .ppe_surface_filled
+                .then_some(if hl { self.hl.k0 } else { self.lap.n0 }),
+            lap_weight: if hl {
+                LapWeight::HigherOrder {
+                    re: self.hl.re,
+                    dim: prm.dim,
+                }
+            } else {
+                LapWeight::Standard
+            },
+            source: match prm.ppe_source {
+                PpeSource::Mixed => SourceForm::Mixed,
+                PpeSource::Hs => SourceForm::Hs { re, factor },
+                PpeSource::Ecs => SourceForm::Ecs { re, factor },
+            },
+        }
+    }
+
     /// The rows of this rank's unknowns ([`build_row`]), the previous pressure as the initial guess.
     pub(super) fn assemble(&mut self, first_row: i32, dt: f64, report: &mut StepReport) {
         let t_ops = Timed::start(&self.stages, |s| s.operators);
@@ -262,17 +358,7 @@ impl Fluid<'_> {
             }
         }
         let prm = &self.params;
-        let c = RowConstants {
-            lap_factor: self.lap.laplacian_factor(prm.dim),
-            re_lap: self.lap.re,
-            d_over_n0: prm.dim as f64 / self.nd.n0,
-            n0: self.nd.n0,
-            kc: 1.0 / (prm.sound_speed * dt).powi(2),
-            gamma: prm.gamma,
-            rho: prm.density,
-            dt,
-            filled_n0: prm.ppe_surface_filled.then_some(self.lap.n0),
-        };
+        let c = self.row_constants(dt);
         let d = RowData {
             pos: &self.p.pos,
             vel: if prm.ppe_wall_predicted {
@@ -452,6 +538,8 @@ mod tests {
             rho: 2.0,
             dt: 0.1,
             filled_n0: None,
+            lap_weight: LapWeight::Standard,
+            source: SourceForm::Mixed,
         };
         // The divergence pairs, weights given: 2 (1 . 1) + 1 (2 . 1) + 1 (3 . -1) = 1, times D/n0 = 0.5.
         let near: (&[u32], &[f64]) = (&[1, 2, 3], &[2.0, 1.0, 1.0]);
@@ -537,6 +625,103 @@ mod tests {
         let mut row_if = Vec::new();
         build_row(&di, &filled, 0, near, (lap.j(), lap.w()), &mut row_if);
         assert_eq!(row_if, row_i);
+    }
+
+    /// On an interior particle of the ideal lattice both Laplacians give lap P of P = x^2 + 2 y^2 + 3
+    /// z^2 (2 + 4 + 6; 2 + 4 in 2D) and both divergences div u of u = (x, 2y, 3z), since each is
+    /// normalised on that lattice: round-off, 1e-9 relative. The neighbours are Dirichlet, so the row
+    /// holds the Laplacian in its right-hand side: sum_j a_ij P_j - (sum_j a_ij) P_i with P_i = 0.
+    #[test]
+    fn higher_order_rows_are_exact_on_the_lattice() {
+        use crate::mps::higher_order::HigherOrderLattice;
+        use crate::mps::operators::LatticeConstants;
+        let (l0, rho, dt) = (0.004, 1000.0, 1e-3);
+        for dim in [2, 3] {
+            let half = 5;
+            let kz = if dim == 3 { half } else { 0 };
+            let mut pos = vec![Vec3::zeros()];
+            for k in -kz..=kz {
+                for j in -half..=half {
+                    for i in -half..=half {
+                        if (i, j, k) != (0, 0, 0) {
+                            pos.push(Vec3::new(i as f64, j as f64, k as f64) * l0);
+                        }
+                    }
+                }
+            }
+            let n = pos.len();
+            let mut code = vec![DIRICHLET; n];
+            code[0] = 0;
+            let dirichlet: Vec<f64> = pos
+                .iter()
+                .map(|r| r.x * r.x + 2.0 * r.y * r.y + 3.0 * r.z * r.z)
+                .collect();
+            let vel: Vec<Vec3> = pos
+                .iter()
+                .map(|r| Vec3::new(r.x, 2.0 * r.y, 3.0 * r.z))
+                .collect();
+            let lat = LatticeConstants::new(dim, l0, 3.1);
+            let ho = HigherOrderLattice::new(dim, l0, 3.1);
+            let number_density = vec![lat.n0; n];
+            let zeros = vec![0.0; n];
+            let d = RowData {
+                pos: &pos,
+                vel: &vel,
+                code: &code,
+                dirichlet: &dirichlet,
+                number_density: &number_density,
+                pressure: &zeros,
+                head: None,
+            };
+            let mut near = NearPairs::default();
+            let js: Vec<u32> = (1..n as u32).collect();
+            near.gather(&pos, &pos[0], &js, lat.re);
+            let pairs = (near.j(), near.w());
+            let (lap_want, div_want) = if dim == 3 { (12.0, 6.0) } else { (6.0, 3.0) };
+            let hl = LapWeight::HigherOrder { re: ho.re, dim };
+            let hs = SourceForm::Hs {
+                re: ho.re,
+                factor: ho.source_factor,
+            };
+            for (lap_weight, lap_factor, source) in [
+                (
+                    LapWeight::Standard,
+                    lat.laplacian_factor(dim),
+                    SourceForm::Mixed,
+                ),
+                (hl, ho.laplacian_factor, hs),
+            ] {
+                let c = RowConstants {
+                    lap_factor,
+                    re_lap: lat.re,
+                    d_over_n0: dim as f64 / lat.n0,
+                    n0: lat.n0,
+                    kc: 0.0,
+                    gamma: 0.0,
+                    rho,
+                    dt,
+                    filled_n0: None,
+                    lap_weight,
+                    source,
+                };
+                let mut row = Vec::new();
+                let rhs = build_row(&d, &c, 0, pairs, pairs, &mut row);
+                let zero_velocity = RowData {
+                    vel: &vec![Vec3::zeros(); n],
+                    ..d
+                };
+                let lap = build_row(&zero_velocity, &c, 0, pairs, pairs, &mut row);
+                assert!(
+                    (lap - lap_want).abs() < 1e-9 * lap_want,
+                    "D={dim} {lap_weight:?}: lap {lap}"
+                );
+                let div = (lap - rhs) * dt / rho;
+                assert!(
+                    (div - div_want).abs() < 1e-9 * div_want,
+                    "D={dim} {source:?}: div {div}"
+                );
+            }
+        }
     }
 
     /// Water at rest on a resting floor: after the predictor every fluid particle has u* = dt g. With

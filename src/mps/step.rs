@@ -10,12 +10,13 @@
 
 use crate::base::geometry::{Pose, TankBox, Vec3};
 use crate::config::case::{
-    Case, CollisionModel, DsWalls, GradientModel, PpeSurface, PpeWalls, ShiftingModel, SideWalls,
-    SurfacePressure, Turbulence, WallFrame, WallPressure, SPS_CS_GOTOH,
+    Case, CollisionModel, DsWalls, GradientModel, PpeLaplacian, PpeSource, PpeSurface, PpeWalls,
+    ShiftingModel, SideWalls, SurfacePressure, Turbulence, WallFrame, WallPressure, SPS_CS_GOTOH,
 };
 use crate::mps::cells::Grid;
 use crate::mps::diagnostics::Local;
 use crate::mps::fault::{self, Injection};
+use crate::mps::higher_order::HigherOrderLattice;
 use crate::mps::neighbors::{NeighborList, WeightedList};
 use crate::mps::operators::LatticeConstants;
 use crate::mps::ppe_rows::PpeRole;
@@ -64,6 +65,9 @@ pub struct FluidParams {
     /// Rows beside the free surface count the support's missing share at P = 0
     /// (`ppe_surface = "filled"`).
     pub ppe_surface_filled: bool,
+    /// The PPE Laplacian's weight is HL's (`ppe_laplacian = "higher_order"`).
+    pub higher_order_laplacian: bool,
+    pub ppe_source: PpeSource,
     pub gradient: GradientModel,
     /// theta of `numerics.wall_pmin_fraction`.
     pub wall_pmin_fraction: f64,
@@ -128,6 +132,8 @@ impl FluidParams {
             ppe_wall_predicted: n.ppe_walls == PpeWalls::Predicted
                 && n.wall_pressure != WallPressure::Ppe,
             ppe_surface_filled: n.ppe_surface == PpeSurface::Filled,
+            higher_order_laplacian: n.ppe_laplacian == PpeLaplacian::HigherOrder,
+            ppe_source: n.ppe_source,
             gradient: n.gradient,
             wall_pmin_fraction: n.wall_pmin_fraction,
             collision_distance: n.collision_distance * l0,
@@ -286,6 +292,10 @@ pub struct Fluid<'p> {
     pub nd: LatticeConstants,
     /// Constants of the Laplacian radius (PPE and viscosity).
     pub lap: LatticeConstants,
+    /// The higher-order operators' lattice sums: HL's of the Laplacian radius, HS's of the
+    /// number-density radius.
+    pub(super) hl: HigherOrderLattice,
+    pub(super) hs: HigherOrderLattice,
     pub layers: BoundaryLayers,
     pub tank: TankBox,
     pub p: Particles,
@@ -369,9 +379,13 @@ impl<'p> Fluid<'p> {
         let re_max = nd.re.max(lap.re);
         let halo_width = re_max + 2.0 * params.skin;
         let count0 = fault::lattice_neighbour_count(params.dim, params.l0, nd.re);
+        let hl = HigherOrderLattice::new(params.dim, params.l0, n.re_laplacian);
+        let hs = HigherOrderLattice::new(params.dim, params.l0, n.re_number_density);
         Fluid {
             tank: crate::particles::lattice_box(case),
             params,
+            hl,
+            hs,
             nd,
             lap,
             layers,

@@ -5,8 +5,8 @@
 //! - `predictor.rs`: viscosity and gravity, u*; the move to r* (walls to the new pose).
 //! - `surface.rs`: number density, asymmetry and free-surface flags at r*; the collapse test; the
 //!   surface particles' Dirichlet values.
-//! - `ppe_rows.rs`: the PPE roles and numbering, the row of one particle, the assembly, the solve and
-//!   the pressure.
+//! - `ppe_rows.rs`: the PPE roles and the row of one particle.
+//! - `ppe_system.rs`: the numbering of the unknowns, the assembly, the solve and the pressure.
 //! - `corrector.rs`: the pressure gradient, u^(n+1) and r^(n+1); particle shifting; the wall pressure
 //!   and the fluid's moment on the walls.
 //! - `shifting.rs`: particle shifting with the free-surface treatment (Lind et al. 2012), after the
@@ -34,6 +34,7 @@ pub mod higher_order;
 pub mod neighbors;
 pub mod operators;
 pub mod ppe_rows;
+pub mod ppe_system;
 pub mod predictor;
 pub mod shifting;
 pub mod stabilization;

@@ -6,7 +6,8 @@
 //! velocities in the viscous and divergence terms.
 //!
 //! This file holds the fluid's state and [`Fluid::step`], the sequence of the phases; each phase is a
-//! method in its own file of crate::mps (predictor, surface, ppe_rows, corrector, guards, diagnostics).
+//! method in its own file of crate::mps (predictor, surface, ppe_system and ppe_rows, corrector, guards,
+//! diagnostics).
 
 use crate::base::geometry::{Pose, TankBox, Vec3};
 use crate::config::case::{

@@ -346,3 +346,21 @@ fn a_restarted_run_logs_its_step_phases_in_their_stages() {
         }
     }
 }
+
+/// `--max-steps` counts from t = 0, so a restart with a count at or below the checkpoint's step has
+/// nothing to run: a clear error naming the checkpoint and its step, once on 2 ranks, and a non-zero
+/// exit, not a "done" over no steps.
+#[test]
+fn restart_below_max_steps_is_an_error() {
+    let d = common::scratch("restart_max_steps");
+    run_ok(0, &d, &["--max-steps", "60"]);
+    let ck = checkpoint(&d);
+    let a = args(&d, &["--max-steps", "30", "--restart", &ck]);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    let o = common::run(2, &a, 300);
+    let t = common::text(&o);
+    assert!(!o.status.success(), "{t}");
+    let want = format!("the checkpoint {ck} is already at step 60");
+    assert_eq!(t.matches(&want).count(), 1, "{t}");
+    assert!(!t.contains("done:"), "{t}");
+}

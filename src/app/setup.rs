@@ -161,6 +161,13 @@ impl<'a> Run<'a> {
         let (clock, particles, saved_series) = match &opts.restart {
             Some(path) => {
                 let r = checkpoint::read(&domain, path, case)?;
+                if let Some(m) = opts.max_steps.filter(|&m| m <= r.state.step) {
+                    return Err(SimError::MaxStepsReached {
+                        max_steps: m,
+                        step: r.state.step,
+                        checkpoint: path.display().to_string(),
+                    });
+                }
                 resume(&mut domain, &mut motion, &mut balancer, &r)?;
                 (
                     Clock::restored(r.state),

@@ -58,6 +58,13 @@ pub enum SimError {
     },
     #[error("restart: {0}")]
     Checkpoint(#[from] CheckpointError),
+    /// `--max-steps` at or below the step a checkpoint resumes from: nothing would run.
+    #[error("--max-steps {max_steps}: the checkpoint {checkpoint} is already at step {step}; --max-steps counts from t = 0, so give more than {step}")]
+    MaxStepsReached {
+        max_steps: u64,
+        step: u64,
+        checkpoint: String,
+    },
     #[error("{0}")]
     Inject(String),
     /// A bad value of an `-mps_*` PETSc option.

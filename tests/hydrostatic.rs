@@ -377,6 +377,28 @@ fn still_water_2d_with(name: &str, end: f64, sets: &[&str]) -> Vec<std::path::Pa
     snapshots(&dir)
 }
 
+/// A snapshot of `cases/still_water_2d.toml` (4 mm, 92 mm deep, rho 998, g 9.81): its time, the L2
+/// error of the pressure of the fluid deeper than 3 l0 against rho g (h - y), relative, and the
+/// fluid's rms speed, m/s.
+fn still_water_figures(path: &std::path::Path) -> (f64, f64, f64) {
+    let (l0, level, rho, g) = (0.004, 0.092, 998.0, 9.81);
+    let s = read_snapshot(path).expect("snapshot");
+    let (dim, p) = (s.dim, s.pressure.as_deref().expect("pressure"));
+    let vel = s.velocity.as_deref().expect("velocity");
+    let (mut num, mut den, mut v2, mut n) = (0.0, 0.0, 0.0, 0usize);
+    for k in (0..s.kind.len()).filter(|&k| s.kind[k] == 0) {
+        n += 1;
+        v2 += (0..dim).map(|a| vel[k * dim + a].powi(2)).sum::<f64>();
+        let y = s.position[k * dim + 1];
+        if y < level - 3.0 * l0 {
+            let exact = rho * g * (level - y);
+            num += (p[k] - exact).powi(2);
+            den += exact * exact;
+        }
+    }
+    (s.time_s, (num / den).sqrt(), (v2 / n as f64).sqrt())
+}
+
 /// Still water for 20 s at the CFL step with the consistent gradient (`cases/still_water_2d.toml`: the
 /// exact P_j - P_i inside, 3% of the P_min repulsion at the walls, predicted walls, the zero at the
 /// water's top and the filled surface support), from zero pressure, 1 rank, a snapshot every 0.5 s.
@@ -388,7 +410,6 @@ fn still_water_2d_with(name: &str, end: f64, sets: &[&str]) -> Vec<std::path::Pa
 /// on, not from 1 s.
 #[test]
 fn still_water_2d_twenty_seconds_at_the_cfl_step() {
-    let (l0, level, rho, g) = (0.004, 0.092, 998.0, 9.81);
     let dir = common::scratch("still_water_2d");
     let out = common::run(
         0,
@@ -406,24 +427,7 @@ fn still_water_2d_twenty_seconds_at_the_cfl_step() {
     assert_eq!(snaps.len(), 41, "a snapshot every 0.5 s over 0-20 s");
     let mut rms_at = Vec::new();
     for path in &snaps {
-        let s = read_snapshot(path).expect("snapshot");
-        let (dim, p) = (s.dim, s.pressure.as_deref().expect("pressure"));
-        let vel = s.velocity.as_deref().expect("velocity");
-        let (mut num, mut den, mut v2, mut n) = (0.0, 0.0, 0.0, 0usize);
-        for k in 0..s.kind.len() {
-            if s.kind[k] != 0 {
-                continue;
-            }
-            n += 1;
-            v2 += (0..dim).map(|a| vel[k * dim + a].powi(2)).sum::<f64>();
-            let y = s.position[k * dim + 1];
-            if y < level - 3.0 * l0 {
-                let exact = rho * g * (level - y);
-                num += (p[k] - exact).powi(2);
-                den += exact * exact;
-            }
-        }
-        let (t, l2, rms) = (s.time_s, (num / den).sqrt(), (v2 / n as f64).sqrt());
+        let (t, l2, rms) = still_water_figures(path);
         println!(
             "t {t:5.2} s: rms speed {:.2} mm/s, pressure L2 {:.3}%",
             rms * 1e3,
@@ -619,7 +623,6 @@ fn surface_rows_hold_their_height_and_the_contact_lines_stay_quiet() {
 /// (measured at most 3.5 with HS, 6.1 with HL; docs/stability.md section 15).
 #[test]
 fn higher_order_operators_build_the_hydrostatic_pressure() {
-    let (l0, level, rho, g) = (0.004, 0.092, 998.0, 9.81);
     for (name, set) in [
         ("still_water_hs", "numerics.ppe_source=\"hs\""),
         ("still_water_hl", "numerics.ppe_laplacian=\"higher_order\""),
@@ -627,21 +630,7 @@ fn higher_order_operators_build_the_hydrostatic_pressure() {
         let snaps = still_water_2d_with(name, 2.0, &[set]);
         assert_eq!(snaps.len(), 5, "{set}: a snapshot every 0.5 s over 0-2 s");
         for path in &snaps[1..] {
-            let s = read_snapshot(path).expect("snapshot");
-            let (dim, p) = (s.dim, s.pressure.as_deref().expect("pressure"));
-            let vel = s.velocity.as_deref().expect("velocity");
-            let (mut num, mut den, mut v2, mut n) = (0.0, 0.0, 0.0, 0usize);
-            for k in (0..s.kind.len()).filter(|&k| s.kind[k] == 0) {
-                n += 1;
-                v2 += (0..dim).map(|a| vel[k * dim + a].powi(2)).sum::<f64>();
-                let y = s.position[k * dim + 1];
-                if y < level - 3.0 * l0 {
-                    let exact = rho * g * (level - y);
-                    num += (p[k] - exact).powi(2);
-                    den += exact * exact;
-                }
-            }
-            let (t, l2, rms) = (s.time_s, (num / den).sqrt(), (v2 / n as f64).sqrt());
+            let (t, l2, rms) = still_water_figures(path);
             println!(
                 "{set}, t {t:4.2} s: pressure L2 {:.3}%, rms speed {:.2} mm/s",
                 l2 * 100.0,

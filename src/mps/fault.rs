@@ -61,20 +61,9 @@ pub fn density_collapsed(n: f64, count: usize, n0: f64, count0: usize) -> bool {
 
 /// Neighbours of a lattice point within `re` (0 < r < re) in the ideal lattice of spacing l0.
 pub fn lattice_neighbour_count(dim: usize, l0: f64, re: f64) -> usize {
-    let k = (re / l0).ceil() as i64;
-    let kz = if dim == 3 { k } else { 0 };
-    let mut n = 0;
-    for i in -k..=k {
-        for j in -k..=k {
-            for m in -kz..=kz {
-                let r = l0 * ((i * i + j * j + m * m) as f64).sqrt();
-                if r > 0.0 && r < re {
-                    n += 1;
-                }
-            }
-        }
-    }
-    n
+    crate::mps::operators::lattice_sites(dim, l0, re / l0)
+        .filter(|s| s.norm() < re)
+        .count()
 }
 
 /// What an injected fault does.

@@ -8,7 +8,7 @@
 //! is exact for the quadratic (HL) or linear (HS) fields there.
 
 use crate::base::geometry::Vec3;
-use crate::mps::operators::kernel;
+use crate::mps::operators::{kernel, lattice_sites};
 
 const A: f64 = 0.85;
 const B: f64 = 0.15;
@@ -60,23 +60,14 @@ pub struct HigherOrderLattice {
 impl HigherOrderLattice {
     pub fn new(dim: usize, l0: f64, re_over_l0: f64) -> HigherOrderLattice {
         let re = re_over_l0 * l0;
-        let k = re_over_l0.ceil() as i32 + 1;
-        let kz = if dim == 3 { k } else { 0 };
         let (mut n0, mut k0, mut kr2, mut qr2) = (0.0, 0.0, 0.0, 0.0);
-        for i in -k..=k {
-            for j in -k..=k {
-                for m in -kz..=kz {
-                    if i == 0 && j == 0 && m == 0 {
-                        continue;
-                    }
-                    let r2 = ((i * i + j * j + m * m) as f64) * l0 * l0;
-                    let w = kernel(r2.sqrt(), re);
-                    n0 += w;
-                    k0 += hl_weight(w, re, dim);
-                    kr2 += hl_weight(w, re, dim) * r2;
-                    qr2 += slope_over_r(w, re) * r2;
-                }
-            }
+        for s in lattice_sites(dim, l0, re_over_l0) {
+            let r2 = s.norm_squared();
+            let w = kernel(r2.sqrt(), re);
+            n0 += w;
+            k0 += hl_weight(w, re, dim);
+            kr2 += hl_weight(w, re, dim) * r2;
+            qr2 += slope_over_r(w, re) * r2;
         }
         let d = dim as f64;
         HigherOrderLattice {

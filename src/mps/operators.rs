@@ -140,6 +140,18 @@ impl NearPairs {
     }
 }
 
+/// The sites of the ideal square (2D) or cubic (3D) lattice of spacing l0 around the origin, the origin
+/// excluded, out to at least `re_over_l0` + 1 spacings along each axis: every site within re and some
+/// beyond (their W is 0).
+pub fn lattice_sites(dim: usize, l0: f64, re_over_l0: f64) -> impl Iterator<Item = Vec3> {
+    let k = re_over_l0.ceil() as i32 + 1;
+    let kz = if dim == 3 { k } else { 0 };
+    (-k..=k)
+        .flat_map(move |i| (-k..=k).flat_map(move |j| (-kz..=kz).map(move |m| (i, j, m))))
+        .filter(|&s| s != (0, 0, 0))
+        .map(move |(i, j, m)| Vec3::new(i as f64, j as f64, m as f64) * l0)
+}
+
 /// Constants of a full, ideal square (2D) or cubic (3D) lattice of spacing l0, particle itself excluded.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LatticeConstants {
@@ -156,25 +168,15 @@ pub struct LatticeConstants {
 impl LatticeConstants {
     pub fn new(dim: usize, l0: f64, re_over_l0: f64) -> LatticeConstants {
         let re = re_over_l0 * l0;
-        let k = re_over_l0.ceil() as i32 + 1;
         let (mut n0, mut wr2, mut fy) = (0.0, 0.0, 0.0);
-        let kz = if dim == 3 { k } else { 0 };
-        for i in -k..=k {
-            for j in -k..=k {
-                for m in -kz..=kz {
-                    if i == 0 && j == 0 && m == 0 {
-                        continue;
-                    }
-                    let (x, y, z) = (i as f64 * l0, j as f64 * l0, m as f64 * l0);
-                    let r = (x * x + y * y + z * z).sqrt();
-                    let w = kernel(r, re);
-                    n0 += w;
-                    wr2 += w * r * r;
-                    // Surface particle: neighbours beside (j = 0) and below (j < 0); F = sum (r_i - r_j)/r W.
-                    if j <= 0 {
-                        fy += -y / r * w;
-                    }
-                }
+        for s in lattice_sites(dim, l0, re_over_l0) {
+            let r = s.norm();
+            let w = kernel(r, re);
+            n0 += w;
+            wr2 += w * r * r;
+            // Surface particle: neighbours beside (y = 0) and below (y < 0); F = sum (r_i - r_j)/r W.
+            if s.y <= 0.0 {
+                fy += -s.y / r * w;
             }
         }
         let d = dim as f64;

@@ -251,6 +251,9 @@ pub struct NumericsSpec {
     /// A_floor of the "lind" shift: the velocity-independent part that still orders still water.
     #[serde(default = "default_shifting_floor")]
     pub shifting_floor: f64,
+    /// The "lind" shift corrects the pressure to the shifted position, as it does the velocity.
+    #[serde(default)]
+    pub shifting_pressure: bool,
     /// Close-pair repulsion: "inelastic" (collisions at `collision_distance`) or
     /// "dynamic_stabilization" (Tsuruta et al. 2013, pairs closer than `ds_alpha` l0).
     #[serde(default)]

@@ -116,6 +116,7 @@ pub const KEYS: &[Key] = &[
     k("numerics.shifting_model", "", T("\"none\""), "`\"none\"` or `\"lind\"`: Fickian shift after the corrector, no shift across the free surface, velocity Taylor-corrected (docs/stability.md)"),
     k("numerics.shifting_a", "", T("2.0"), "lind: A of D = A l0 |u| dt + A_floor l0^2"),
     k("numerics.shifting_floor", "", T("0.001"), "lind: A_floor, the velocity-independent part of D"),
+    k("numerics.shifting_pressure", "", T("false"), "lind: correct the pressure to the shifted position, P + (grad P) . dr, as the velocity is"),
     k("numerics.collision_model", "", T("\"inelastic\""), "`\"inelastic\"` (collisions at collision_distance) or `\"dynamic_stabilization\"` (Tsuruta et al. 2013, pairs closer than ds_alpha l0)"),
     k("numerics.ds_alpha", "l0", T("0.8"), "dynamic_stabilization: l_DS, the spacing it restores"),
     k("numerics.ds_walls", "", T("\"particles\""), "dynamic_stabilization at the walls: `\"particles\"` (the wall particles) or `\"mirror\"` (each fluid particle's image across the inner wall surface)"),

@@ -12,12 +12,15 @@
 //! |dr_i|  <= 0.1 l0
 //! u_i     <- u_i + (grad u)_i . dr_i,  (grad u)_i . dr = D/n0 sum_j (u_j - u_i) (r_ij . dr)/r_ij^2 W
 //!                                                      = D/n0 G_i dr,  G_i = sum_j (u_j - u_i) r_ij^T/r_ij^2 W
+//! P_i     <- P_i + (grad P)_i . dr_i,  (grad P)_i = D/n0 sum_j (P_j - P_i) r_ij/r_ij^2 W
+//!                                      (with `shifting_pressure`)
 //! ```
 //!
 //! Every shift and velocity correction is computed from the positions and velocities before any
 //! particle moves, so the result does not depend on the particle order or the partition. Particles
-//! with n < n0/2 (splashes) are not shifted. The pressure is not corrected: the next step's predictor
-//! and PPE recompute it.
+//! with n < n0/2 (splashes) are not shifted. The next step's PPE recomputes the pressure; its
+//! correction (an option) moves the P^n that the PPE's compressibility term and the CG's first guess
+//! read to the shifted position.
 
 use crate::base::geometry::Vec3;
 use crate::mps::operators::NearPairs;
@@ -32,6 +35,8 @@ use nalgebra::Matrix3;
 pub struct LindShift {
     pub a: f64,
     pub floor: f64,
+    /// The pressure is corrected to the shifted position as well as the velocity.
+    pub correct_pressure: bool,
 }
 
 /// Largest shift per step, in l0.
@@ -46,6 +51,8 @@ pub struct ShiftFields<'a> {
     pub fluid_surface: &'a [bool],
     /// Asymmetry F (outward at the surface), ghosts included.
     pub asymmetry: &'a [Vec3],
+    /// P^(n+1), walls included, ghosts included.
+    pub pressure: &'a [f64],
 }
 
 /// Constants of the shift.
@@ -61,21 +68,32 @@ pub struct ShiftConstants {
     pub coef: LindShift,
 }
 
-/// The shift dr_i and the velocity correction du_i = (grad u)_i . dr_i of fluid particle i over its
-/// candidate neighbours `js` (module doc), in one pass over the pairs within re: the pass sums n_i,
-/// grad C_i and the velocity-gradient tensor G_i = sum_j (u_j - u_i) (r_ij / r_ij^2 W)^T, so that
-/// du_i = D/n0 G_i dr_i once dr_i is known. Zero for a splash particle (n < n0/2). `pairs` is scratch
-/// space, reused from particle to particle.
+/// The shift of one particle: its displacement and the corrections of its velocity and pressure.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Shift {
+    pub dr: Vec3,
+    pub du: Vec3,
+    /// 0 unless `LindShift::correct_pressure`.
+    pub dp: f64,
+}
+
+/// The shift dr_i and the corrections du_i = (grad u)_i . dr_i and dp_i = (grad P)_i . dr_i of fluid
+/// particle i over its candidate neighbours `js` (module doc), in one pass over the pairs within re:
+/// the pass sums n_i, grad C_i, the velocity-gradient tensor G_i = sum_j (u_j - u_i) (r_ij / r_ij^2
+/// W)^T and sum_j (P_j - P_i) r_ij / r_ij^2 W, so that du_i = D/n0 G_i dr_i once dr_i is known. Zero
+/// for a splash particle (n < n0/2). `pairs` is scratch space, reused from particle to particle.
 pub fn lind_shift_of(
     f: &ShiftFields,
     c: &ShiftConstants,
     i: usize,
     js: &[u32],
     pairs: &mut NearPairs,
-) -> (Vec3, Vec3) {
-    let (pi, ui) = (f.pos[i], f.vel[i]);
+) -> Shift {
+    let (pi, ui, p_i) = (f.pos[i], f.vel[i], f.pressure[i]);
     let d_over_n0 = c.dim as f64 / c.n0;
     let (mut n, mut grad_c, mut grad_u) = (0.0, Vec3::zeros(), Matrix3::zeros());
+    let mut grad_p = Vec3::zeros();
+    let with_p = c.coef.correct_pressure;
     let band2 = c.re * c.re;
     let mut nearest_surface: Option<(f64, usize)> = None;
     // A surface particle takes its own normal: no search for the nearest one.
@@ -97,6 +115,9 @@ pub fn lind_shift_of(
         n += w;
         grad_c += a;
         grad_u += (f.vel[j] - ui) * a.transpose();
+        if with_p {
+            grad_p += a * (f.pressure[j] - p_i);
+        }
         if search
             && f.fluid_surface[j]
             && r2 < band2
@@ -106,7 +127,7 @@ pub fn lind_shift_of(
         }
     }
     if n < 0.5 * c.n0 {
-        return (Vec3::zeros(), Vec3::zeros());
+        return Shift::default();
     }
     grad_c *= d_over_n0;
     let speed = ui.norm();
@@ -130,7 +151,11 @@ pub fn lind_shift_of(
     if m > cap {
         dr *= cap / m;
     }
-    (dr, grad_u * dr * d_over_n0)
+    Shift {
+        dr,
+        du: grad_u * dr * d_over_n0,
+        dp: grad_p.dot(&dr) * d_over_n0,
+    }
 }
 
 impl Fluid<'_> {
@@ -179,6 +204,7 @@ impl Fluid<'_> {
             kind: &self.p.kind,
             fluid_surface: &fluid_surface,
             asymmetry: &self.asymmetry,
+            pressure: &self.p.pressure,
         };
         // A pair closer than l_DS after the shift was closer than l_DS + 2 MAX_SHIFT l0 before it:
         // those pairs, kept here in the order of the lists, are all the stabilisation has to visit.
@@ -191,10 +217,10 @@ impl Fluid<'_> {
         close.start.push(0);
         close.idx.clear();
         let mut pairs = NearPairs::default();
-        let mut moves: Vec<(Vec3, Vec3)> = Vec::with_capacity(n_owned);
+        let mut moves: Vec<Shift> = Vec::with_capacity(n_owned);
         for i in 0..n_owned {
             if f.kind[i] != Kind::Fluid {
-                moves.push((Vec3::zeros(), Vec3::zeros()));
+                moves.push(Shift::default());
             } else {
                 moves.push(lind_shift_of(&f, &c, i, self.nbrs.of(i), &mut pairs));
                 if let Some(reach2) = reach2 {
@@ -207,9 +233,10 @@ impl Fluid<'_> {
             close.start.push(close.idx.len() as u32);
         }
         self.close_fresh = reach2.is_some();
-        for (i, (dr, du)) in moves.into_iter().enumerate() {
-            self.p.pos[i] += dr;
-            self.p.vel[i] += du;
+        for (i, m) in moves.into_iter().enumerate() {
+            self.p.pos[i] += m.dr;
+            self.p.vel[i] += m.du;
+            self.p.pressure[i] += m.dp;
         }
         report.operators_s += t_ops.stop();
         Ok(())
@@ -240,16 +267,19 @@ mod tests {
         list: &NeighborList,
         c: &ShiftConstants,
         i: usize,
-    ) -> (Vec3, Vec3) {
+    ) -> Shift {
         let kind = vec![Kind::Fluid; pos.len()];
         let surface = vec![false; pos.len()];
         let asymmetry = vec![Vec3::zeros(); pos.len()];
+        // P = 3 x - 7 y + 2: the pressure correction is its gradient along dr.
+        let pressure: Vec<f64> = pos.iter().map(|p| 3.0 * p.x - 7.0 * p.y + 2.0).collect();
         let f = ShiftFields {
             pos,
             vel,
             kind: &kind,
             fluid_surface: &surface,
             asymmetry: &asymmetry,
+            pressure: &pressure,
         };
         lind_shift_of(&f, c, i, list.of(i), &mut NearPairs::default())
     }
@@ -267,6 +297,7 @@ mod tests {
             coef: LindShift {
                 a: 2.0,
                 floor: 0.05,
+                correct_pressure: true,
             },
         };
         (list, c)
@@ -288,12 +319,14 @@ mod tests {
             .iter()
             .map(|p| Vec3::new(0.0, if p.y > -0.5 * l0 { 1.0 } else { 0.0 }, 0.0))
             .collect();
+        let pressure = vec![0.0; pos.len()];
         let f = ShiftFields {
             pos: &pos,
             vel: &vel,
             kind: &kind,
             fluid_surface: &surface,
             asymmetry: &asymmetry,
+            pressure: &pressure,
         };
         let plain = vec![false; pos.len()];
         // Middle column, rows 0-2: the rows whose support (3.1 l0) reaches past the surface.
@@ -306,11 +339,12 @@ mod tests {
                 kind: &kind,
                 fluid_surface: &plain,
                 asymmetry: &asymmetry,
+                pressure: &pressure,
             };
-            let (dr_plain, _) =
-                lind_shift_of(&f_plain, &c, i, list.of(i), &mut NearPairs::default());
+            let dr_plain = lind_shift_of(&f_plain, &c, i, list.of(i), &mut NearPairs::default()).dr;
             assert!(dr_plain.norm() > 1e-5 * l0, "row {row}: {dr_plain:?}");
-            let (dr, du) = lind_shift_of(&f, &c, i, list.of(i), &mut NearPairs::default());
+            let Shift { dr, du, .. } =
+                lind_shift_of(&f, &c, i, list.of(i), &mut NearPairs::default());
             assert!(dr.norm() < 1e-12 * l0, "row {row}: {dr:?}");
             assert!(du.norm() < 1e-12, "row {row}: {du:?}");
         }
@@ -338,8 +372,24 @@ mod tests {
             .map(|p| Vec3::new(3.0 * p.y + p.x * p.x * 50.0, -p.x, 0.0))
             .collect();
         let i = 7 * 15 + 7;
-        let (dr, du) = interior_shift(&pos, &vel, &list, &c, i);
+        let Shift { dr, du, dp } = interior_shift(&pos, &vel, &list, &c, i);
         assert!(dr.norm() > 1e-4 * l0, "{dr:?}");
+        // The corrected gradient is not used: on a disordered support D/n0 sum (P_j - P_i) r_ij/r^2 W
+        // of a linear P is exact only to first order, so the pairwise sum is the reference.
+        let mut grad_p = Vec3::zeros();
+        for &j in list.of(i) {
+            let j = j as usize;
+            let rij = pos[j] - pos[i];
+            let w = crate::mps::operators::kernel(rij.norm(), c.re);
+            if w > 0.0 {
+                grad_p += rij * ((3.0 * rij.x - 7.0 * rij.y) * w / rij.norm_squared());
+            }
+        }
+        let want_p = grad_p.dot(&dr) * c.dim as f64 / c.n0;
+        assert!(
+            (dp - want_p).abs() < 1e-12 * want_p.abs(),
+            "{dp} vs {want_p}"
+        );
         let mut want = Vec3::zeros();
         for &j in list.of(i) {
             let j = j as usize;
@@ -368,8 +418,13 @@ mod tests {
         pos[i].x += 0.2 * l0;
         let (list, c) = setup(&pos, l0);
         let vel = vec![Vec3::new(0.3, -0.2, 0.0); pos.len()];
-        let (dr, du) = interior_shift(&pos, &vel, &list, &c, i);
+        let Shift { dr, du, dp } = interior_shift(&pos, &vel, &list, &c, i);
         assert!(dr.x < 0.0, "{dr:?}");
+        // A linear pressure on the lattice around the displaced particle: the correction is within
+        // 10% of grad P . dr = 3 dr_x - 7 dr_y (the MPS gradient is exact on the lattice, and one
+        // displaced particle perturbs it at first order in its offset).
+        let exact = 3.0 * dr.x - 7.0 * dr.y;
+        assert!((dp - exact).abs() < 0.1 * exact.abs(), "{dp} vs {exact}");
         assert!(dr.y.abs() < 1e-12 * l0, "{dr:?}");
         assert!(dr.norm() <= MAX_SHIFT * l0 * (1.0 + 1e-12));
         assert!(du.norm() < 1e-12, "{du:?}");

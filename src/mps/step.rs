@@ -142,6 +142,7 @@ impl FluidParams {
             lind_shift: (n.shifting_model == ShiftingModel::Lind).then_some(LindShift {
                 a: n.shifting_a,
                 floor: n.shifting_floor,
+                correct_pressure: n.shifting_pressure,
             }),
             ds_distance: (n.collision_model == CollisionModel::DynamicStabilization)
                 .then_some(n.ds_alpha * l0),

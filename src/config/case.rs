@@ -226,6 +226,9 @@ pub struct NumericsSpec {
     /// repulsion kept, P_ij = P_j - P_i + theta (P_i - P_min,i); 1 is the P_min form, 0 the exact one.
     #[serde(default = "default_wall_pmin_fraction")]
     pub wall_pmin_fraction: f64,
+    /// `corrected_interior` beside the free surface: the share of the P_min repulsion kept (1: all).
+    #[serde(default = "default_wall_pmin_fraction")]
+    pub surface_pmin_fraction: f64,
     /// Wall pressure: "ppe" (wall particles solve the PPE), "extrapolated" (hydrostatic Neumann) or
     /// "mirror" (the extrapolation centred on the mirror point).
     #[serde(default = "default_wall_pressure")]

@@ -109,6 +109,7 @@ pub const KEYS: &[Key] = &[
     k("numerics.sound_speed", "m/s", T("50.0"), "artificial sound speed of the PPE compressibility term"),
     k("numerics.gradient", "", T("\"koshizuka\""), "pressure gradient: `\"koshizuka\"` (P_j - P_min,i), `\"zhang_wan\"` (P_i + P_j), or with the corrective matrix `\"corrected_pmin\"`, `\"corrected\"` (P_j - P_i) and `\"corrected_interior\"` (P_j - P_i where neither a free-surface particle nor a wall is within re, P_j - P_min,i near them, P_min over the fluid beside the surface)"),
     k("numerics.wall_pmin_fraction", "", T("1.0"), "`\"corrected_interior\"` near a wall (not the surface): the share theta of the P_min repulsion kept, P_j - P_i + theta (P_i - P_min,i); 1 the P_min form, 0 the exact one"),
+    k("numerics.surface_pmin_fraction", "", T("1.0"), "`\"corrected_interior\"` beside the free surface: the share theta of the P_min repulsion kept, P_j - P_i + theta (P_i - P_min,i) with P_min over the fluid; 1 the P_min form"),
     k("numerics.surface_pressure", "", T("\"zero\""), "free-surface Dirichlet value: `\"zero\"` (the source scheme) or `\"half_spacing\"` (P = 0 at l0/2 outside the surface particles)"),
     k("numerics.wall_pressure", "", T("\"extrapolated\""), "`\"extrapolated\"` from the fluid (hydrostatic Neumann), `\"mirror\"` (the same centred on the wall particle's mirror point, over 1.5 l0: docs/stability.md) or `\"ppe\"` (walls solve the PPE)"),
     k("numerics.collision_distance", "l0", T("0.5"), "approaching particles closer than this collide (0: off)"),

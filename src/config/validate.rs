@@ -116,6 +116,11 @@ impl Case {
             ("numerics.shifting_floor", n.shifting_floor, 1.0),
             ("numerics.ds_alpha", n.ds_alpha, 1.0),
             ("numerics.wall_pmin_fraction", n.wall_pmin_fraction, 1.0),
+            (
+                "numerics.surface_pmin_fraction",
+                n.surface_pmin_fraction,
+                1.0,
+            ),
             ("numerics.skin", n.skin(), 2.0),
         ] {
             if !(0.0..=hi).contains(&v) {

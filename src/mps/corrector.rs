@@ -49,7 +49,8 @@ impl Fluid<'_> {
                     Near::Surface => {
                         let kind = &self.p.kind;
                         let is_fluid = |j: usize| kind[j] == Kind::Fluid;
-                        surface_gradient(pos, pressure, is_fluid, i, js, ws, d_over_n0)
+                        let theta = prm.surface_pmin_fraction;
+                        surface_gradient(pos, pressure, is_fluid, i, js, ws, theta, d_over_n0)
                     }
                     near => {
                         let model = prm.gradient.at(near != Near::Neither);

@@ -79,7 +79,9 @@ pub fn blended_gradient(
 /// neighbours that are fluid (`is_fluid`): `corrected_interior` beside the free surface. A wall's
 /// extrapolated pressure is clamped at 0 above the water, below the surface's Dirichlet value when
 /// that is not zero (`half_spacing`), and would lower the repulsion's reference at the contact line
-/// alone (docs/stability.md section 14).
+/// alone (docs/stability.md section 14). With `theta` < 1 only that share of the repulsion is kept,
+/// P_j - P_i + theta (P_i - P_min,i) (`numerics.surface_pmin_fraction`).
+#[allow(clippy::too_many_arguments)]
 pub fn surface_gradient(
     pos: &[Vec3],
     p: &[f64],
@@ -87,13 +89,19 @@ pub fn surface_gradient(
     i: usize,
     js: &[u32],
     ws: &[f64],
+    theta: f64,
     d_over_n0: f64,
 ) -> Vec3 {
-    let base = js
+    let pmin = js
         .iter()
         .map(|&j| j as usize)
         .filter(|&j| is_fluid(j))
         .fold(p[i], |m, j| m.min(p[j]));
+    let base = if theta == 1.0 {
+        pmin
+    } else {
+        p[i] - theta * (p[i] - pmin)
+    };
     gradient_from(pos, p, i, js, ws, -base, true, d_over_n0)
 }
 

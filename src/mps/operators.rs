@@ -543,8 +543,17 @@ mod operator_tests {
             // Beside the surface P_min is over the fluid: with every neighbour fluid it is the
             // P_min form; with the neighbours of odd id walls at P = 0 it is that form measured
             // from the fluid's least pressure, not from the walls' 0.
-            let all = surface_gradient(&pos, &p, |_| true, i, js, ws, d_over_n0);
+            let all = surface_gradient(&pos, &p, |_| true, i, js, ws, 1.0, d_over_n0);
             assert!((all - pmin).norm() < 1e-12 * a.norm(), "D={dim}: {all:?}");
+            // With every neighbour fluid the surface branch's share theta is the blend's.
+            for theta in [0.0, 0.3] {
+                let g = surface_gradient(&pos, &p, |_| true, i, js, ws, theta, d_over_n0);
+                let want = blended_gradient(&pos, &p, i, js, ws, theta, d_over_n0);
+                assert!(
+                    (g - want).norm() < 1e-12 * a.norm(),
+                    "D={dim}, theta {theta}"
+                );
+            }
             let is_fluid = |j: usize| j.is_multiple_of(2) || j == i;
             let mut q = p.clone();
             for &j in js {
@@ -562,7 +571,7 @@ mod operator_tests {
             let cm = correction_matrix(&pos, i, js, ws, d_over_n0).unwrap();
             let walls_min = gradient(&pos, &q, i, js, ws, GradientModel::CorrectedPmin, d_over_n0);
             let want = walls_min - cm * s * pm_f;
-            let g = surface_gradient(&pos, &q, is_fluid, i, js, ws, d_over_n0);
+            let g = surface_gradient(&pos, &q, is_fluid, i, js, ws, 1.0, d_over_n0);
             assert!(pm_f > 1.0, "D={dim}: the fluid's least pressure {pm_f}");
             assert!(
                 (g - want).norm() < 1e-9 * want.norm(),

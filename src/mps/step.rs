@@ -72,6 +72,8 @@ pub struct FluidParams {
     pub gradient: GradientModel,
     /// theta of `numerics.wall_pmin_fraction`.
     pub wall_pmin_fraction: f64,
+    /// theta of `numerics.surface_pmin_fraction`.
+    pub surface_pmin_fraction: f64,
     /// Distance below which approaching particles collide, m (0: off).
     pub collision_distance: f64,
     /// Particle-shifting coefficient (0: off).
@@ -137,6 +139,7 @@ impl FluidParams {
             ppe_source: n.ppe_source,
             gradient: n.gradient,
             wall_pmin_fraction: n.wall_pmin_fraction,
+            surface_pmin_fraction: n.surface_pmin_fraction,
             collision_distance: n.collision_distance * l0,
             shifting: n.shifting,
             lind_shift: (n.shifting_model == ShiftingModel::Lind).then_some(LindShift {

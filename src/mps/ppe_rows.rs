@@ -1,6 +1,8 @@
 //! The pressure Poisson equation of docs/method.md ("Pressure Poisson equation"), written as
 //! -<lap P>_i + P_i/(c dt)^2 = -(1 - gamma) rho/dt <div u*>_i + gamma rho/dt^2 (n*_i - n0)/n0 + P^n_i/(c dt)^2
-//! (the compressibility term P/(c dt)^2 keeps clusters cut off from the surface solvable; docs/method.md "The pressure Poisson equation"):
+//! with the default source and Laplacian (`numerics.ppe_source` and `numerics.ppe_laplacian` choose
+//! Khayyer & Gotoh's, crate::mps::higher_order; the compressibility term P/(c dt)^2 keeps clusters cut
+//! off from the surface solvable; docs/method.md "The pressure Poisson equation"):
 //! the particles' roles in it and the row of one particle, a pure function of slices ([`build_row`]),
 //! tested on configurations computed by hand. `crate::mps::ppe_system` numbers, assembles and solves.
 

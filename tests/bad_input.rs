@@ -138,6 +138,12 @@ fn table(dir: &Path) -> Vec<Bad> {
         ),
         set("zero dt", "numerics.dt=0.0", "numerics.dt", "positive"),
         set(
+            "a surface ramp beyond the radius",
+            "numerics.surface_pmin_ramp=3.5",
+            "numerics.surface_pmin_ramp",
+            "re_number_density",
+        ),
+        set(
             "mirror walls without the dynamic stabilisation",
             "numerics.ds_walls=mirror",
             "numerics.ds_walls",

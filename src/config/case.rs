@@ -229,6 +229,11 @@ pub struct NumericsSpec {
     /// `corrected_interior` beside the free surface: the share of the P_min repulsion kept (1: all).
     #[serde(default = "default_wall_pmin_fraction")]
     pub surface_pmin_fraction: f64,
+    /// `corrected_interior` beside the free surface, in l0: the share falls linearly from its value
+    /// at this distance from the nearest surface particle to 0 at the number-density radius. Unset:
+    /// the whole share out to that radius.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface_pmin_ramp: Option<f64>,
     /// Wall pressure: "ppe" (wall particles solve the PPE), "extrapolated" (hydrostatic Neumann) or
     /// "mirror" (the extrapolation centred on the mirror point).
     #[serde(default = "default_wall_pressure")]

@@ -127,6 +127,17 @@ impl Case {
                 return Err(self.bad(key, format!("must be in [0, {hi}], got {v}")));
             }
         }
+        if let Some(a) = n.surface_pmin_ramp {
+            if !(0.0..n.re_number_density).contains(&a) {
+                return Err(self.bad(
+                    "numerics.surface_pmin_ramp",
+                    format!(
+                        "must be in [0, re_number_density = {}) l0, got {a}",
+                        n.re_number_density
+                    ),
+                ));
+            }
+        }
         if !(0.0..1.0).contains(&n.collision_distance) {
             return Err(self.bad(
                 "numerics.collision_distance",

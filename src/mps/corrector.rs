@@ -13,9 +13,10 @@ use crate::particles::Kind;
 use crate::solver::stages::Timed;
 
 /// What cuts a particle's support, for `corrected_interior`: the free surface before a wall.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 enum Near {
-    Surface,
+    /// With the distance to the nearest surface particle, m.
+    Surface(f64),
     Wall,
     Neither,
 }
@@ -46,10 +47,10 @@ impl Fluid<'_> {
                         let theta = prm.wall_pmin_fraction;
                         blended_gradient(pos, pressure, i, js, ws, theta, d_over_n0)
                     }
-                    Near::Surface => {
+                    Near::Surface(d) => {
                         let kind = &self.p.kind;
                         let is_fluid = |j: usize| kind[j] == Kind::Fluid;
-                        let theta = prm.surface_pmin_fraction;
+                        let theta = prm.surface_pmin_fraction * self.surface_ramp(d);
                         surface_gradient(pos, pressure, is_fluid, i, js, ws, theta, d_over_n0)
                     }
                     near => {
@@ -100,17 +101,35 @@ impl Fluid<'_> {
         }
     }
 
+    /// The share of the surface branch's P_min repulsion at a distance `d` from the nearest surface
+    /// particle: 1, or with `surface_pmin_ramp` = a l0 falling linearly from 1 at a l0 to 0 at re, so
+    /// that a particle crossing into the branch's reach meets no step in its force (docs/stability.md
+    /// section 16).
+    fn surface_ramp(&self, d: f64) -> f64 {
+        let Some(a) = self.params.surface_pmin_ramp else {
+            return 1.0;
+        };
+        let re = self.nd.re;
+        ((re - d) / (re - a)).clamp(0.0, 1.0)
+    }
+
     /// Whether i or one of its neighbours `js` is a free-surface (Dirichlet) fluid particle (i's
-    /// support is then cut by the surface), else a wall (whose pressure is extrapolated rather than
-    /// solved). Reads the PPE roles, which hold the ghosts' too.
+    /// support is then cut by the surface), with the distance to the nearest one, else a wall (whose
+    /// pressure is extrapolated rather than solved). Reads the PPE roles, which hold the ghosts' too.
     fn near_boundary(&self, i: usize, js: &[u32]) -> Near {
         let mut near = Near::Neither;
+        let mut d2 = f64::INFINITY;
         for k in std::iter::once(i).chain(js.iter().map(|&j| j as usize)) {
             if self.p.kind[k] != Kind::Fluid {
-                near = Near::Wall;
+                if d2 == f64::INFINITY {
+                    near = Near::Wall;
+                }
             } else if PpeRole::of(self.ppe_index[k]) == PpeRole::Dirichlet {
-                return Near::Surface;
+                d2 = d2.min((self.p.pos[k] - self.p.pos[i]).norm_squared());
             }
+        }
+        if d2 < f64::INFINITY {
+            return Near::Surface(d2.sqrt());
         }
         near
     }

@@ -74,6 +74,8 @@ pub struct FluidParams {
     pub wall_pmin_fraction: f64,
     /// theta of `numerics.surface_pmin_fraction`.
     pub surface_pmin_fraction: f64,
+    /// `numerics.surface_pmin_ramp`, m: where the surface branch's share starts to fall toward re.
+    pub surface_pmin_ramp: Option<f64>,
     /// Distance below which approaching particles collide, m (0: off).
     pub collision_distance: f64,
     /// Particle-shifting coefficient (0: off).
@@ -140,6 +142,7 @@ impl FluidParams {
             gradient: n.gradient,
             wall_pmin_fraction: n.wall_pmin_fraction,
             surface_pmin_fraction: n.surface_pmin_fraction,
+            surface_pmin_ramp: n.surface_pmin_ramp.map(|a| a * l0),
             collision_distance: n.collision_distance * l0,
             shifting: n.shifting,
             lind_shift: (n.shifting_model == ShiftingModel::Lind).then_some(LindShift {

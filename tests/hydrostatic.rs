@@ -400,14 +400,14 @@ fn still_water_figures(path: &std::path::Path) -> (f64, f64, f64) {
 }
 
 /// Still water for 20 s at the CFL step with the consistent gradient (`cases/still_water_2d.toml`: the
-/// exact P_j - P_i inside, 3% of the P_min repulsion at the walls, predicted walls, the zero at the
-/// water's top and the filled surface support), from zero pressure, 1 rank, a snapshot every 0.5 s.
-/// Every snapshot from 0.5 s on must hold the pressure of the particles deeper than 3 l0 within 1.5%
-/// (L2) of rho g (h - y) (measured 0.53-0.97%). The fluid's rms speed must stay below 5 mm/s from 1 s
-/// on (measured 2.6-4.0 mm/s over 1-4 s, while the square lattice's top rows give way), below 2.5 mm/s
-/// from 5 s on (1.31-2.17), and not grow: its mean over 15-20 s within 1.2x its mean over 5-10 s
-/// (measured 0.81x). docs/stability.md section 14 has the figures; the 2 mm/s target holds from 5.5 s
-/// on, not from 1 s.
+/// exact P_j - P_i inside, 3% of the P_min repulsion at the walls, beside the surface the whole
+/// repulsion within 1 l0 of a surface particle falling to none at re, predicted walls, the zero at the
+/// water's top, the filled surface support and a staggered start), from zero pressure, 1 rank, a
+/// snapshot every 0.5 s. Every snapshot from 0.5 s on must hold the pressure of the particles deeper
+/// than 3 l0 within 1.5% (L2) of rho g (h - y). The fluid's rms speed must stay below 2.5 mm/s from
+/// 1 s on (measured 0.68-2.21 mm/s, above the 2 mm/s target at 2 of the 39 outputs, 7.5 and 8 s), and
+/// not grow: its mean over 15-20 s within 1.2x its mean over 5-10 s (measured 0.7x).
+/// docs/stability.md section 16 has the figures.
 #[test]
 fn still_water_2d_twenty_seconds_at_the_cfl_step() {
     let dir = common::scratch("still_water_2d");
@@ -437,9 +437,6 @@ fn still_water_2d_twenty_seconds_at_the_cfl_step() {
             assert!(l2 <= 0.015, "t = {t} s: pressure L2 error {l2} above 1.5%");
         }
         if t >= 1.0 - 1e-9 {
-            assert!(rms <= 5e-3, "t = {t} s: rms speed {rms} m/s above 5 mm/s");
-        }
-        if t >= 5.0 - 1e-9 {
             assert!(
                 rms <= 2.5e-3,
                 "t = {t} s: rms speed {rms} m/s above 2.5 mm/s"
@@ -542,19 +539,21 @@ fn predicted_walls_leave_the_bottom_row_at_rest() {
     assert!(checked >= 4, "{checked} snapshots at 1-3 s");
 }
 
-/// The free surface of `cases/still_water_2d.toml` over its first second, from zero pressure, 1 rank
-/// (docs/stability.md section 14). Two bounds, at the snapshots of 0.5 and 1 s:
+/// The free surface of `cases/still_water_2d.toml` over its first second, from zero pressure, 1 rank,
+/// on the square start (`fluid.staggered_rows = 0`: the shifted rows of a staggered start settle by
+/// up to 0.11 l0 on their own; docs/stability.md section 14). Two bounds, at the snapshots of 0.5 and
+/// 1 s:
 /// - the three top rows of the lattice, more than 0.1 m from the end walls, keep their mean height
-///   within 0.1 l0 of where they started (measured within 0.042 l0). With `ppe_surface = "cut"` the
+///   within 0.1 l0 of where they started (measured within 0.046 l0). With `ppe_surface = "cut"` the
 ///   rows' missing support reads as dP/dn = 0 beyond the surface, over-pressures them, and the top
 ///   row rises 0.27 l0 by 0.5 s;
-/// - the fluid within 3 l0 of the level and of an end wall stays below 20 mm/s rms (measured 9.5 and
-///   10.3 mm/s). With the walls in P_min, their extrapolated pressure clamped at 0 above the water
+/// - the fluid within 3 l0 of the level and of an end wall stays below 20 mm/s rms (measured 8.8 and
+///   14.4 mm/s). With the walls in P_min, their extrapolated pressure clamped at 0 above the water
 ///   sits below the half-spacing surface value and drives the contact lines to 42-63 mm/s.
 #[test]
 fn surface_rows_hold_their_height_and_the_contact_lines_stay_quiet() {
     let (l0, level) = (0.004, 0.092);
-    let snaps = still_water_2d("still_water_surface", 1.0);
+    let snaps = still_water_2d_with("still_water_surface", 1.0, &["fluid.staggered_rows=0"]);
     let first = read_snapshot(&snaps[0]).expect("snapshot");
     let dim = first.dim;
     let fluid = |s: &mps_petsc::io::SnapshotOwned| -> std::collections::HashMap<u64, [f64; 4]> {
@@ -619,8 +618,9 @@ fn surface_rows_hold_their_height_and_the_contact_lines_stay_quiet() {
 /// Khayyer & Gotoh's higher-order operators on still water, each alone in `cases/still_water_2d.toml`,
 /// 2 s from zero pressure on 1 rank: the pressure must build up to rho g (h - y) within 1.5% (L2,
 /// particles deeper than 3 l0) at every snapshot from 0.5 s on, as with the case's own operators.
-/// Measured over 0.5-2 s: HS 0.51-0.71%, HL 0.32-0.65%. The rms speed must stay below 10 mm/s
-/// (measured at most 3.5 with HS, 6.1 with HL; docs/stability.md section 15).
+/// Measured over 0.5-2 s: HS 0.26-0.28%, HL 0.25-0.43%. The rms speed must stay below 10 mm/s
+/// (measured at most 1.8 with HS, 4.1 with HL; docs/stability.md section 15 has them on the square
+/// start).
 #[test]
 fn higher_order_operators_build_the_hydrostatic_pressure() {
     for (name, set) in [

@@ -4,7 +4,7 @@
 
 use crate::base::geometry::{Pose, Vec3};
 use crate::config::case::GradientModel;
-use crate::mps::gradient::{blended_gradient, gradient, surface_gradient};
+use crate::mps::gradient::{blended_gradient, gradient, surface_gradient, surface_share};
 use crate::mps::operators::{kernel_of_r2, laplacian_sum_listed, NearPairs};
 use crate::mps::ppe_rows::PpeRole;
 use crate::mps::step::{Fluid, StepReport};
@@ -106,11 +106,7 @@ impl Fluid<'_> {
     /// that a particle crossing into the branch's reach meets no step in its force (docs/stability.md
     /// section 16).
     fn surface_ramp(&self, d: f64) -> f64 {
-        let Some(a) = self.params.surface_pmin_ramp else {
-            return 1.0;
-        };
-        let re = self.nd.re;
-        ((re - d) / (re - a)).clamp(0.0, 1.0)
+        surface_share(d, self.nd.re, self.params.surface_pmin_ramp)
     }
 
     /// Whether i or one of its neighbours `js` is a free-surface (Dirichlet) fluid particle (i's

@@ -105,6 +105,15 @@ pub fn surface_gradient(
     gradient_from(pos, p, i, js, ws, -base, true, d_over_n0)
 }
 
+/// The share of the surface branch's repulsion at a distance `d` (m) from the nearest surface
+/// particle: 1 within `ramp` (m) of it, falling linearly to 0 at `re`; 1 out to re without a ramp.
+pub fn surface_share(d: f64, re: f64, ramp: Option<f64>) -> f64 {
+    match ramp {
+        Some(a) => ((re - d) / (re - a)).clamp(0.0, 1.0),
+        None => 1.0,
+    }
+}
+
 /// D/n0 sum_j (P_j + offset) / r_ij^2 (r_j - r_i) W(r_ij), times C_i when `corrected`.
 #[allow(clippy::too_many_arguments)]
 fn gradient_from(
@@ -166,4 +175,20 @@ pub fn correction_matrix(
         return None;
     }
     m.try_inverse()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::surface_share;
+
+    /// The ramp of `numerics.surface_pmin_ramp`: whole within a, none from re on, linear between.
+    #[test]
+    fn surface_share_ramps_from_a_to_re() {
+        let (re, a) = (3.1, 1.0);
+        assert_eq!(surface_share(0.0, re, Some(a)), 1.0);
+        assert_eq!(surface_share(a, re, Some(a)), 1.0);
+        assert!((surface_share(2.05, re, Some(a)) - 0.5).abs() < 1e-12);
+        assert_eq!(surface_share(re, re, Some(a)), 0.0);
+        assert_eq!(surface_share(2.0, re, None), 1.0);
+    }
 }

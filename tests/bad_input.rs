@@ -144,6 +144,12 @@ fn table(dir: &Path) -> Vec<Bad> {
             "re_number_density",
         ),
         set(
+            "a surface spacing of the stabilisation beyond 1.2 l0",
+            "numerics.ds_surface_alpha=1.5",
+            "numerics.ds_surface_alpha",
+            "(0, 1.2]",
+        ),
+        set(
             "mirror walls without the dynamic stabilisation",
             "numerics.ds_walls=mirror",
             "numerics.ds_walls",

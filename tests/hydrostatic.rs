@@ -402,12 +402,12 @@ fn still_water_figures(path: &std::path::Path) -> (f64, f64, f64) {
 /// Still water for 20 s at the CFL step with the consistent gradient (`cases/still_water_2d.toml`: the
 /// exact P_j - P_i inside, 3% of the P_min repulsion at the walls, beside the surface the whole
 /// repulsion within 1 l0 of a surface particle falling to none at re, predicted walls, the zero at the
-/// water's top, the filled surface support and a staggered start), from zero pressure, 1 rank, a
-/// snapshot every 0.5 s. Every snapshot from 0.5 s on must hold the pressure of the particles deeper
-/// than 3 l0 within 1.5% (L2) of rho g (h - y). The fluid's rms speed must stay below 2.5 mm/s from
-/// 1 s on (measured 0.68-2.21 mm/s, above the 2 mm/s target at 2 of the 39 outputs, 7.5 and 8 s), and
-/// not grow: its mean over 15-20 s within 1.2x its mean over 5-10 s (measured 0.7x).
-/// docs/stability.md section 16 has the figures.
+/// water's top, the filled surface support, a staggered start and l_DS = 0.95 l0), from zero
+/// pressure, 1 rank, a snapshot every 0.5 s. Every snapshot from 0.5 s on must hold the pressure of
+/// the particles deeper than 3 l0 within 1.5% (L2) of rho g (h - y) (measured 0.13-0.29%). The
+/// fluid's rms speed must stay at or below the 2 mm/s target from 1 s on (measured 0.44-1.81 mm/s),
+/// and not grow: its mean over 15-20 s within 1.2x its mean over 5-10 s.
+/// docs/stability.md sections 16-17 have the figures.
 #[test]
 fn still_water_2d_twenty_seconds_at_the_cfl_step() {
     let dir = common::scratch("still_water_2d");
@@ -437,10 +437,7 @@ fn still_water_2d_twenty_seconds_at_the_cfl_step() {
             assert!(l2 <= 0.015, "t = {t} s: pressure L2 error {l2} above 1.5%");
         }
         if t >= 1.0 - 1e-9 {
-            assert!(
-                rms <= 2.5e-3,
-                "t = {t} s: rms speed {rms} m/s above 2.5 mm/s"
-            );
+            assert!(rms <= 2.0e-3, "t = {t} s: rms speed {rms} m/s above 2 mm/s");
         }
         rms_at.push((t, rms));
     }

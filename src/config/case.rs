@@ -269,6 +269,10 @@ pub struct NumericsSpec {
     /// l_DS / l0 of the dynamic stabilisation.
     #[serde(default = "default_ds_alpha")]
     pub ds_alpha: f64,
+    /// l_DS / l0 between two free-surface fluid particles. Their Dirichlet pressure does not hold
+    /// the top layer's spacing, so nothing else does (docs/stability.md section 17). Unset: ds_alpha.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ds_surface_alpha: Option<f64>,
     /// What the dynamic stabilisation holds fluid off at the walls: "particles" (the wall particles)
     /// or "mirror" (the fluid particle's image across the inner wall surface).
     #[serde(default)]

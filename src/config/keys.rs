@@ -121,6 +121,7 @@ pub const KEYS: &[Key] = &[
     k("numerics.shifting_pressure", "", T("false"), "lind: correct the pressure to the shifted position, P + (grad P) . dr, as the velocity is"),
     k("numerics.collision_model", "", T("\"inelastic\""), "`\"inelastic\"` (collisions at collision_distance) or `\"dynamic_stabilization\"` (Tsuruta et al. 2013, pairs closer than ds_alpha l0)"),
     k("numerics.ds_alpha", "l0", T("0.8"), "dynamic_stabilization: l_DS, the spacing it restores"),
+    k("numerics.ds_surface_alpha", "l0", Unset("ds_alpha"), "dynamic_stabilization: l_DS between two free-surface fluid particles, in (0, 1.2]; their Dirichlet pressure does not hold the top layer's spacing"),
     k("numerics.ds_walls", "", T("\"particles\""), "dynamic_stabilization at the walls: `\"particles\"` (the wall particles) or `\"mirror\"` (each fluid particle's image across the inner wall surface)"),
     k("numerics.max_retries", "", T("3"), "dt_policy = \"cfl\": a step in which a particle moves more than 0.5 l0 is taken again with half the dt, up to this many times (0: it stops the run)"),
     k("numerics.ppe_walls", "", T("\"homogeneous\""), "wall condition in the PPE rows beside walls that are not unknowns: `\"homogeneous\"` (dP/dn = 0), `\"hydrostatic\"` (the Neumann condition of the extrapolated wall pressure, in the frame of `wall_frame`), or `\"predicted\"` (hydrostatic, and the walls enter the source's divergence at u + dt (g - a), so their support of the weight is counted once)"),

@@ -127,6 +127,14 @@ impl Case {
                 return Err(self.bad(key, format!("must be in [0, {hi}], got {v}")));
             }
         }
+        if let Some(a) = n.ds_surface_alpha {
+            if !(a > 0.0 && a <= 1.2) {
+                return Err(self.bad(
+                    "numerics.ds_surface_alpha",
+                    format!("must be in (0, 1.2] l0, got {a}"),
+                ));
+            }
+        }
         if let Some(a) = n.surface_pmin_ramp {
             if !(0.0..n.re_number_density).contains(&a) {
                 return Err(self.bad(

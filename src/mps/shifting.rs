@@ -208,8 +208,9 @@ impl Fluid<'_> {
         };
         // A pair closer than l_DS after the shift was closer than l_DS + 2 MAX_SHIFT l0 before it:
         // those pairs, kept here in the order of the lists, are all the stabilisation has to visit.
+        let surface_ds = self.params.ds_surface_distance;
         let reach2 = self.params.ds_distance.map(|l_ds| {
-            let r = l_ds + 2.0 * MAX_SHIFT * c.l0;
+            let r = l_ds.max(surface_ds.unwrap_or(l_ds)) + 2.0 * MAX_SHIFT * c.l0;
             r * r * (1.0 + 1e-9)
         });
         let close = &mut self.close;

@@ -45,6 +45,8 @@ pub struct DsConstants {
     pub dt: f64,
     /// Wall and dummy neighbours take part (false with mirror walls).
     pub wall_pairs: bool,
+    /// l_DS between two free-surface fluid particles (`ds_surface_alpha` l0; l_ds when unset).
+    pub l_ds_surface: f64,
 }
 
 /// The velocity change of one pair at distance r along `rij` (from i to j), against a partner of
@@ -85,15 +87,22 @@ pub fn ds_mirror_change(b: &Vec3, tank: &TankBox, c: &DsConstants) -> Vec3 {
 }
 
 /// The velocity change -dt/rho grad P_DS,i of fluid particle i from its candidate neighbours `js`
-/// (module doc).
+/// (module doc). With `surface` (the free-surface fluid particles, ghosts included) a pair of two
+/// of them is held at `l_ds_surface` instead of `l_ds`.
 pub fn ds_velocity_change(
     pos: &[Vec3],
     kind: &[Kind],
+    surface: Option<&[bool]>,
     i: usize,
     js: &[u32],
     c: &DsConstants,
 ) -> Vec3 {
-    let l_ds = c.l_ds;
+    let on_surface = surface.filter(|s| s[i]);
+    let reach = if on_surface.is_some() {
+        c.l_ds.max(c.l_ds_surface)
+    } else {
+        c.l_ds
+    };
     let pi = pos[i];
     let mut du = Vec3::zeros();
     for &j in js {
@@ -103,15 +112,19 @@ pub fn ds_velocity_change(
         }
         let rij = pos[j] - pi;
         let r2 = rij.norm_squared();
-        if clearly_beyond(r2, l_ds) {
+        if clearly_beyond(r2, reach) {
             continue;
         }
+        let l_ds = match on_surface {
+            Some(s) if s[j] => c.l_ds_surface,
+            _ => c.l_ds,
+        };
         let r = r2.sqrt();
         if r >= l_ds || r == 0.0 {
             continue;
         }
         let share = if kind[j] == Kind::Fluid { 0.5 } else { 1.0 };
-        du -= ds_pair(&rij, r, share, c);
+        du -= ds_pair(&rij, r, share, &DsConstants { l_ds, ..*c });
     }
     du * c.d_over_n0
 }
@@ -130,8 +143,17 @@ impl Fluid<'_> {
             return Ok(());
         };
         let n_owned = self.p.n_owned;
+        let surface_pairs = self.params.ds_surface_distance;
         let t = Timed::start(&self.stages, |s| s.halo);
         domain.update_ghosts_vec3(&mut self.p.pos, n_owned)?;
+        // The Lind shift has brought the ghosts' flags already.
+        if surface_pairs.is_some() && self.params.lind_shift.is_none() {
+            let mut flags: Vec<u8> = self.surface.iter().map(|&s| u8::from(s)).collect();
+            domain.update_ghosts_u8(&mut flags, n_owned)?;
+            for (s, &b) in self.surface.iter_mut().zip(&flags).skip(n_owned) {
+                *s = b != 0;
+            }
+        }
         report.halo_s += t.stop();
         if let Some(pose) = self.pose {
             self.check_lists(domain, &pose, report);
@@ -144,9 +166,15 @@ impl Fluid<'_> {
             d_over_n0: self.params.dim as f64 / self.nd.n0,
             dt,
             wall_pairs: !mirror,
+            l_ds_surface: surface_pairs.unwrap_or(l_ds),
         };
         let (pos, kind, tank) = (&self.p.pos, &self.p.kind, &self.tank);
         let pose = self.pose.filter(|_| mirror);
+        let fluid_surface: Option<Vec<bool>> = surface_pairs.map(|_| {
+            (self.surface.iter().zip(kind))
+                .map(|(&s, &k)| s && k == Kind::Fluid)
+                .collect()
+        });
         // After the Lind shift its pass has found the pairs within reach; otherwise every candidate.
         let lists = if self.close_fresh {
             &self.close
@@ -159,7 +187,8 @@ impl Fluid<'_> {
                 if kind[i] != Kind::Fluid {
                     return Vec3::zeros();
                 }
-                let mut du = ds_velocity_change(pos, kind, i, lists.of(i), &c);
+                let mut du =
+                    ds_velocity_change(pos, kind, fluid_surface.as_deref(), i, lists.of(i), &c);
                 if let Some(pose) = &pose {
                     let body = ds_mirror_change(&pose.to_body(&pos[i]), tank, &c);
                     du += pose.vector_to_world(&body) * c.d_over_n0;
@@ -180,6 +209,47 @@ impl Fluid<'_> {
 mod tests {
     use super::*;
 
+    /// With l_DS 0.8 l0 and 0.95 l0 between surface particles, three fluid particles 0.9 l0 apart in
+    /// a row, the first two on the surface: that pair is pushed apart, with the change a pair 0.9 l0
+    /// apart gets at l_DS = 0.95 l0 everywhere; the surface-interior pair is left alone; and without
+    /// the flags nothing acts.
+    #[test]
+    fn surface_pairs_are_held_at_their_own_spacing() {
+        let (l0, dt) = (0.004, 1e-3);
+        let pos: Vec<Vec3> = (0..3)
+            .map(|k| Vec3::new(0.9 * l0 * k as f64, 0.0, 0.0))
+            .collect();
+        let kind = vec![Kind::Fluid; 3];
+        let surface = [true, true, false];
+        let c = DsConstants {
+            l_ds: 0.8 * l0,
+            re: 3.1 * l0,
+            d_over_n0: 2.0 / 13.5132,
+            dt,
+            wall_pairs: true,
+            l_ds_surface: 0.95 * l0,
+        };
+        let du0 = ds_velocity_change(&pos, &kind, Some(&surface), 0, &[1, 2], &c);
+        let du1 = ds_velocity_change(&pos, &kind, Some(&surface), 1, &[0, 2], &c);
+        let du2 = ds_velocity_change(&pos, &kind, Some(&surface), 2, &[0, 1], &c);
+        assert!(du0.x < 0.0 && du1.x > 0.0, "{du0:?} {du1:?}");
+        assert!((du0 + du1).norm() < 1e-12 * du0.norm(), "{du0:?} {du1:?}");
+        assert_eq!(du2, Vec3::zeros());
+        let wide = DsConstants {
+            l_ds: 0.95 * l0,
+            ..c
+        };
+        let reference = ds_velocity_change(&pos, &kind, None, 0, &[1], &wide);
+        assert!(
+            (du0 - reference).norm() < 1e-12 * reference.norm(),
+            "{du0:?} {reference:?}"
+        );
+        assert_eq!(
+            ds_velocity_change(&pos, &kind, None, 0, &[1, 2], &c),
+            Vec3::zeros()
+        );
+    }
+
     /// Two fluid particles 0.5 l0 apart (l_DS = 0.8 l0): the changes are equal and opposite (momentum
     /// conserved to round-off) and push them apart; a particle farther than l_DS gets none; against a
     /// wall particle (infinite mass) the fluid particle takes twice the change.
@@ -199,15 +269,16 @@ mod tests {
             d_over_n0: 2.0 / 13.5132,
             dt,
             wall_pairs: true,
+            l_ds_surface: 0.8 * l0,
         };
-        let du0 = ds_velocity_change(&pos, &kind, 0, &[1], &c);
-        let du1 = ds_velocity_change(&pos, &kind, 1, &[0], &c);
+        let du0 = ds_velocity_change(&pos, &kind, None, 0, &[1], &c);
+        let du1 = ds_velocity_change(&pos, &kind, None, 1, &[0], &c);
         assert!(du0.x < 0.0 && du1.x > 0.0, "{du0:?} {du1:?}");
         assert!((du0 + du1).norm() < 1e-12 * du0.norm(), "{du0:?} {du1:?}");
-        let far = ds_velocity_change(&pos, &kind, 2, &[3], &c);
+        let far = ds_velocity_change(&pos, &kind, None, 2, &[3], &c);
         assert_eq!(far, Vec3::zeros());
         let wall = vec![Kind::Fluid, Kind::Wall, Kind::Fluid, Kind::Fluid];
-        let du_wall = ds_velocity_change(&pos, &wall, 0, &[1], &c);
+        let du_wall = ds_velocity_change(&pos, &wall, None, 0, &[1], &c);
         assert!((du_wall - du0 * 2.0).norm() < 1e-12 * du0.norm());
     }
 
@@ -236,11 +307,15 @@ mod tests {
             d_over_n0: 3.0 / 120.0,
             dt,
             wall_pairs: true,
+            l_ds_surface: 0.8 * l0,
         };
         let js = [1, 2, 3, 4];
-        assert_eq!(ds_velocity_change(&pos, &kind, 0, &js, &c), Vec3::zeros());
+        assert_eq!(
+            ds_velocity_change(&pos, &kind, None, 0, &js, &c),
+            Vec3::zeros()
+        );
         c.wall_pairs = false;
-        let du = ds_velocity_change(&pos, &kind, 0, &js, &c)
+        let du = ds_velocity_change(&pos, &kind, None, 0, &js, &c)
             + ds_mirror_change(&pos[0], &tank, &c) * c.d_over_n0;
         assert!(du.x == 0.0 && du.z == 0.0 && du.y > 0.0, "{du:?}");
         let y = pos[0].y + du.y * dt;
@@ -268,10 +343,11 @@ mod tests {
                 d_over_n0: 2.0 / 13.5132,
                 dt,
                 wall_pairs: true,
+                l_ds_surface: 0.8 * l0,
             };
             let pos = vec![Vec3::zeros(), Vec3::new(0.1 * l0, 0.0, 0.0)];
             let du: Vec<Vec3> = (0..2)
-                .map(|i| ds_velocity_change(&pos, &kind, i, &[1 - i as u32], &c))
+                .map(|i| ds_velocity_change(&pos, &kind, None, i, &[1 - i as u32], &c))
                 .collect();
             let opened = (pos[1].x + du[1].x * dt) - (pos[0].x + du[0].x * dt);
             assert!(
@@ -280,7 +356,7 @@ mod tests {
                 opened / l0
             );
             let pos = vec![Vec3::zeros(), Vec3::new(0.5 * l0, 0.0, 0.0)];
-            let du1 = ds_velocity_change(&pos, &kind, 1, &[0], &c);
+            let du1 = ds_velocity_change(&pos, &kind, None, 1, &[0], &c);
             let gap = 0.3 * l0 / dt;
             let formula = dt * 0.5 * gap * gap * kernel(0.5 * l0, c.re) / (0.5 * l0) * c.d_over_n0;
             assert!(
@@ -303,6 +379,7 @@ mod tests {
             d_over_n0: 2.0 / 13.5132,
             dt,
             wall_pairs: true,
+            l_ds_surface: 0.8 * l0,
         };
         let kind = vec![Kind::Fluid; 2];
         let mut pos = vec![Vec3::zeros(), Vec3::new(0.8 * l0, 0.0, 0.0)];
@@ -313,7 +390,7 @@ mod tests {
                 pos[i] += vel[i] * dt;
             }
             let du: Vec<Vec3> = (0..2)
-                .map(|i| ds_velocity_change(&pos, &kind, i, &[1 - i as u32], &c))
+                .map(|i| ds_velocity_change(&pos, &kind, None, i, &[1 - i as u32], &c))
                 .collect();
             for i in 0..2 {
                 vel[i] += du[i];

@@ -84,6 +84,8 @@ pub struct FluidParams {
     pub lind_shift: Option<LindShift>,
     /// l_DS of the dynamic stabilisation, m, in place of the collisions (None: collisions).
     pub ds_distance: Option<f64>,
+    /// l_DS between two free-surface fluid particles, m (None: ds_distance).
+    pub ds_surface_distance: Option<f64>,
     /// The dynamic stabilisation acts at the walls through mirror images, not wall particles.
     pub ds_mirror_walls: bool,
     /// Smagorinsky constant of the SPS eddy viscosity (crate::mps::turbulence), None when off.
@@ -152,6 +154,10 @@ impl FluidParams {
             }),
             ds_distance: (n.collision_model == CollisionModel::DynamicStabilization)
                 .then_some(n.ds_alpha * l0),
+            ds_surface_distance: n
+                .ds_surface_alpha
+                .filter(|_| n.collision_model == CollisionModel::DynamicStabilization)
+                .map(|a| a * l0),
             ds_mirror_walls: n.collision_model == CollisionModel::DynamicStabilization
                 && n.ds_walls == DsWalls::Mirror,
             sps_cs: (case.fluid.turbulence == Turbulence::Sps)

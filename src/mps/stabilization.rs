@@ -209,6 +209,18 @@ impl Fluid<'_> {
 mod tests {
     use super::*;
 
+    /// The 2D constants of the tests: l_DS 0.8 l0 (surface pairs too), re 3.1 l0, n0 of the lattice.
+    fn constants_2d(l0: f64, dt: f64) -> DsConstants {
+        DsConstants {
+            l_ds: 0.8 * l0,
+            re: 3.1 * l0,
+            d_over_n0: 2.0 / 13.5132,
+            dt,
+            wall_pairs: true,
+            l_ds_surface: 0.8 * l0,
+        }
+    }
+
     /// With l_DS 0.8 l0 and 0.95 l0 between surface particles, three fluid particles 0.9 l0 apart in
     /// a row, the first two on the surface: that pair is pushed apart, with the change a pair 0.9 l0
     /// apart gets at l_DS = 0.95 l0 everywhere; the surface-interior pair is left alone; and without
@@ -222,12 +234,8 @@ mod tests {
         let kind = vec![Kind::Fluid; 3];
         let surface = [true, true, false];
         let c = DsConstants {
-            l_ds: 0.8 * l0,
-            re: 3.1 * l0,
-            d_over_n0: 2.0 / 13.5132,
-            dt,
-            wall_pairs: true,
             l_ds_surface: 0.95 * l0,
+            ..constants_2d(l0, dt)
         };
         let du0 = ds_velocity_change(&pos, &kind, Some(&surface), 0, &[1, 2], &c);
         let du1 = ds_velocity_change(&pos, &kind, Some(&surface), 1, &[0, 2], &c);
@@ -263,14 +271,7 @@ mod tests {
             Vec3::new(0.0, 5.9 * l0, 0.0),
         ];
         let kind = vec![Kind::Fluid; 4];
-        let c = DsConstants {
-            l_ds: 0.8 * l0,
-            re: 3.1 * l0,
-            d_over_n0: 2.0 / 13.5132,
-            dt,
-            wall_pairs: true,
-            l_ds_surface: 0.8 * l0,
-        };
+        let c = constants_2d(l0, dt);
         let du0 = ds_velocity_change(&pos, &kind, None, 0, &[1], &c);
         let du1 = ds_velocity_change(&pos, &kind, None, 1, &[0], &c);
         assert!(du0.x < 0.0 && du1.x > 0.0, "{du0:?} {du1:?}");
@@ -337,14 +338,7 @@ mod tests {
         let l0 = 0.008;
         let kind = vec![Kind::Fluid; 2];
         for dt in [2e-3, 2.5e-4] {
-            let c = DsConstants {
-                l_ds: 0.8 * l0,
-                re: 3.1 * l0,
-                d_over_n0: 2.0 / 13.5132,
-                dt,
-                wall_pairs: true,
-                l_ds_surface: 0.8 * l0,
-            };
+            let c = constants_2d(l0, dt);
             let pos = vec![Vec3::zeros(), Vec3::new(0.1 * l0, 0.0, 0.0)];
             let du: Vec<Vec3> = (0..2)
                 .map(|i| ds_velocity_change(&pos, &kind, None, i, &[1 - i as u32], &c))
@@ -373,14 +367,7 @@ mod tests {
     #[test]
     fn an_approach_is_stopped() {
         let (l0, dt) = (0.004, 2e-4);
-        let c = DsConstants {
-            l_ds: 0.8 * l0,
-            re: 3.1 * l0,
-            d_over_n0: 2.0 / 13.5132,
-            dt,
-            wall_pairs: true,
-            l_ds_surface: 0.8 * l0,
-        };
+        let c = constants_2d(l0, dt);
         let kind = vec![Kind::Fluid; 2];
         let mut pos = vec![Vec3::zeros(), Vec3::new(0.8 * l0, 0.0, 0.0)];
         let mut vel = vec![Vec3::new(0.25, 0.0, 0.0), Vec3::new(-0.25, 0.0, 0.0)];

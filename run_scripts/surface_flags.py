@@ -15,6 +15,18 @@ import h5py
 import numpy as np
 
 
+def columns(x, l0):
+    """Indices of each column's highest and second-highest particle (columns one l0 wide in x, and z in 3D)."""
+    ix = (x[:, 0] / l0).astype(int)
+    iz = (x[:, 2] / l0).astype(int) if x.shape[1] > 2 else np.zeros(len(x), int)
+    key = ix * 100000 + iz
+    order = np.lexsort((-x[:, 1], key))
+    k = key[order]
+    first = np.r_[True, k[1:] != k[:-1]]
+    second = np.r_[False, first[:-1]] & ~first
+    return order[first], order[second]
+
+
 def main():
     out = sys.argv[1]
     l0 = float(sys.argv[2]) if len(sys.argv) > 2 else 0.004
@@ -25,14 +37,7 @@ def main():
             x = f["position"][:][fluid]
             flag = f["free_surface"][:][fluid].astype(bool)
             t = f.attrs["time"]
-        ix = (x[:, 0] / l0).astype(int)
-        iz = (x[:, 2] / l0).astype(int) if x.shape[1] > 2 else np.zeros(len(x), int)
-        key = ix * 100000 + iz
-        order = np.lexsort((-x[:, 1], key))
-        k = key[order]
-        first = np.r_[True, k[1:] != k[:-1]]
-        second = np.r_[False, first[:-1]] & ~first
-        top, sec = order[first], order[second]
+        top, sec = columns(x, l0)
         print(
             f"{t:.3f}\t{len(top)}\t{flag[top].mean():.3f}\t{flag[sec].mean():.3f}\t{flag.sum()}"
             f"\t{x[top, 1].mean() / l0:.2f}\t{(x[top, 1].mean() - x[sec, 1].mean()) / l0:.2f}"

@@ -16,6 +16,8 @@ import sys
 import h5py
 import numpy as np
 
+from surface_flags import columns
+
 
 def read(name):
     with h5py.File(name) as f:
@@ -29,13 +31,8 @@ def read(name):
 
 
 def top_layer(x, l0):
-    ix = (x[:, 0] / l0).astype(int)
-    iz = (x[:, 2] / l0).astype(int) if x.shape[1] > 2 else np.zeros(len(x), int)
-    key = ix * 100000 + iz
-    order = np.lexsort((-x[:, 1], key))
-    k = key[order]
-    first = np.r_[True, k[1:] != k[:-1]]
-    height = np.median(x[order[first], 1])
+    top, _ = columns(x, l0)
+    height = np.median(x[top, 1])
     return np.abs(x[:, 1] - height) < 0.375 * l0, height
 
 

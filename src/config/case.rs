@@ -8,7 +8,7 @@ use super::schemes::{default_gradient, default_guess, default_wall_pressure};
 pub use super::schemes::{
     CollisionModel, DsWalls, DtPolicy, GradientModel, InitialGuess, InitialPressure, ListRebuild,
     PpeLaplacian, PpeSource, PpeSurface, PpeWalls, ShiftingModel, SideWalls, SurfacePressure,
-    Turbulence, WallFrame, WallPressure, SPS_CS_GOTOH,
+    SurfaceWalls, Turbulence, WallFrame, WallPressure, SPS_CS_GOTOH,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -289,6 +289,10 @@ pub struct NumericsSpec {
     /// "filled" (the missing share at P = 0).
     #[serde(default)]
     pub ppe_surface: PpeSurface,
+    /// What the free-surface test's asymmetry sees at the walls: "particles" (the wall particles) or
+    /// "mirror" (the fluid's images across the inner wall surfaces).
+    #[serde(default)]
+    pub surface_walls: SurfaceWalls,
     /// The PPE Laplacian's weight: "standard" (W) or "higher_order" (Khayyer & Gotoh's HL).
     #[serde(default)]
     pub ppe_laplacian: PpeLaplacian,

@@ -106,6 +106,7 @@ pub const KEYS: &[Key] = &[
     k("numerics.gamma", "", T("0.01"), "weight of the number-density term of the mixed PPE source"),
     k("numerics.surface_alpha", "|F0|", T("0.9"), "free surface: asymmetry |F| above alpha |F0|"),
     k("numerics.surface_beta", "n0", T("0.8"), "free surface without the asymmetry test: n below beta n0"),
+    k("numerics.surface_walls", "", T("\"particles\""), "free surface: what the asymmetry sees at the walls: `\"particles\"` (the wall particles; the dry wall above the water hides the contact line) or `\"mirror\"` (the fluid neighbours and their images across the inner wall surfaces)"),
     k("numerics.sound_speed", "m/s", T("50.0"), "artificial sound speed of the PPE compressibility term"),
     k("numerics.gradient", "", T("\"koshizuka\""), "pressure gradient: `\"koshizuka\"` (P_j - P_min,i), `\"zhang_wan\"` (P_i + P_j), or with the corrective matrix `\"corrected_pmin\"`, `\"corrected\"` (P_j - P_i) and `\"corrected_interior\"` (P_j - P_i where neither a free-surface particle nor a wall is within re, P_j - P_min,i near them, P_min over the fluid beside the surface)"),
     k("numerics.wall_pmin_fraction", "", T("1.0"), "`\"corrected_interior\"` near a wall (not the surface): the share theta of the P_min repulsion kept, P_j - P_i + theta (P_i - P_min,i); 1 the P_min form, 0 the exact one"),

@@ -51,6 +51,20 @@ pub enum PpeSurface {
     Filled,
 }
 
+/// What the free-surface test's asymmetry sees at the walls.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SurfaceWalls {
+    /// The wall and dummy particles, as fluid ones. Beside a wall the dry wall above the water fills
+    /// the asymmetry's upper side, so the contact line passes as interior.
+    #[default]
+    Particles,
+    /// The fluid neighbours and their mirror images across the inner wall surfaces within re: at a
+    /// wall the fluid reads as if it went on, so a contact-line particle sees the surface that one in
+    /// the open does (crate::mps::surface::mirrored_asymmetry).
+    Mirror,
+}
+
 /// The PPE Laplacian's weight (docs/method.md "Higher-order PPE operators").
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

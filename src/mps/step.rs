@@ -12,7 +12,8 @@
 use crate::base::geometry::{Pose, TankBox, Vec3};
 use crate::config::case::{
     Case, CollisionModel, DsWalls, GradientModel, PpeLaplacian, PpeSource, PpeSurface, PpeWalls,
-    ShiftingModel, SideWalls, SurfacePressure, Turbulence, WallFrame, WallPressure, SPS_CS_GOTOH,
+    ShiftingModel, SideWalls, SurfacePressure, SurfaceWalls, Turbulence, WallFrame, WallPressure,
+    SPS_CS_GOTOH,
 };
 use crate::mps::cells::Grid;
 use crate::mps::diagnostics::Local;
@@ -88,6 +89,8 @@ pub struct FluidParams {
     pub ds_surface_distance: Option<f64>,
     /// The dynamic stabilisation acts at the walls through mirror images, not wall particles.
     pub ds_mirror_walls: bool,
+    /// The free-surface test's asymmetry takes the fluid's images across the walls, not the wall particles.
+    pub surface_mirror_walls: bool,
     /// Smagorinsky constant of the SPS eddy viscosity (crate::mps::turbulence), None when off.
     pub sps_cs: Option<f64>,
     /// Surface particles take P = -rho (l0/2) g . n instead of 0.
@@ -160,6 +163,7 @@ impl FluidParams {
                 .map(|a| a * l0),
             ds_mirror_walls: n.collision_model == CollisionModel::DynamicStabilization
                 && n.ds_walls == DsWalls::Mirror,
+            surface_mirror_walls: n.surface_walls == SurfaceWalls::Mirror,
             sps_cs: (case.fluid.turbulence == Turbulence::Sps)
                 .then_some(case.fluid.sps_cs.unwrap_or(SPS_CS_GOTOH)),
             side_walls: side_walls(case),

@@ -4,9 +4,9 @@
 //! The per-particle tests are pure functions of positions and neighbour lists, so they are tested on
 //! small lattices without MPI or PETSc.
 
-use crate::base::geometry::Vec3;
+use crate::base::geometry::{Pose, TankBox, Vec3};
 use crate::mps::fault;
-use crate::mps::operators::{LatticeConstants, NearPairs};
+use crate::mps::operators::{kernel, LatticeConstants, NearPairs};
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
 use crate::particles::Kind;
@@ -32,6 +32,72 @@ pub fn density_and_asymmetry(
         }
     }
     (n, f * d_over_n0)
+}
+
+/// The asymmetry of fluid particle i for the surface test with mirror walls
+/// (`surface_walls = "mirror"`): over its fluid `pairs` and their images across each inner wall
+/// surface within re of i (i's own image included), F_i = D/n0 sum_j (r_i - r_j)/r_ij W(r_ij). An image
+/// lies no closer to i than its particle, so the pairs within re hold every image within re. The
+/// inward normals `walls` are world vectors with i's distance to each surface. Wall and dummy
+/// particles take no part: beside a wall the dry wall above the water would fill the upper side.
+/// Corners take one image per surface, none across both.
+pub fn mirrored_asymmetry(
+    pos: &[Vec3],
+    kind: &[Kind],
+    i: usize,
+    pairs: &NearPairs,
+    walls: &[(Vec3, f64)],
+    re: f64,
+    d_over_n0: f64,
+) -> Vec3 {
+    let pi = pos[i];
+    // The term of an image at `d` = r_i - r_image.
+    let image = |d: Vec3| {
+        let r = d.norm();
+        if r > 0.0 && r < re {
+            d * (kernel(r, re) / r)
+        } else {
+            Vec3::zeros()
+        }
+    };
+    let mut f = Vec3::zeros();
+    for &(n, d_i) in walls {
+        f += image(n * (2.0 * d_i));
+    }
+    let found = pairs.j().iter().zip(pairs.w()).zip(pairs.quotient());
+    for ((&j, &w), &w_over_r) in found {
+        let j = j as usize;
+        if w <= 0.0 || kind[j] != Kind::Fluid {
+            continue;
+        }
+        let d = pi - pos[j];
+        f += d * w_over_r;
+        for &(n, d_i) in walls {
+            let d_j = d_i - d.dot(&n);
+            f += image(d + n * (2.0 * d_j));
+        }
+    }
+    f * d_over_n0
+}
+
+/// The inner wall surfaces within `re` of body-frame point `b`: their inward normals in the world
+/// frame (through `pose`) and the distances to them.
+pub fn walls_within(b: &Vec3, tank: &TankBox, pose: &Pose, re: f64) -> Vec<(Vec3, f64)> {
+    let upper = [tank.length, tank.height, tank.breadth];
+    let axes = if tank.dim == 3 { 3 } else { 2 };
+    let mut out = Vec::new();
+    for a in 0..axes {
+        let has_upper = a != 1 || tank.lid;
+        for (d, inward) in [(b[a], 1.0), (upper[a] - b[a], -1.0)] {
+            if (inward < 0.0 && !has_upper) || d <= 0.0 || d >= re {
+                continue;
+            }
+            let mut n = Vec3::zeros();
+            n[a] = inward;
+            out.push((pose.vector_to_world(&n), d));
+        }
+    }
+    out
 }
 
 /// The free-surface test: a particle is on the surface (Dirichlet) when |F_i| > alpha |F0| or, the
@@ -92,6 +158,7 @@ impl Fluid<'_> {
         // reads a wall's pairs, density, asymmetry or flag (crate::mps::step::Fluid::build_lists), so
         // a wall then keeps an empty list and only learns whether it is active.
         let walls_solve = self.params.wall_ppe;
+        let mirror = self.pose.filter(|_| self.params.surface_mirror_walls);
         self.near.clear();
         let mut pairs = NearPairs::default();
         for i in 0..self.nbrs.start.len().saturating_sub(1) {
@@ -111,7 +178,18 @@ impl Fluid<'_> {
             }
             let (n, f) = density_and_asymmetry(pos, i, &mut pairs, d_over_n0);
             self.number_density[i] = n;
-            self.surface[i] = test.is_surface(n, &f);
+            let walls = match mirror {
+                Some(pose) if kind[i] == Kind::Fluid => {
+                    walls_within(&pose.to_body(&pos[i]), &self.tank, &pose, re_nd)
+                }
+                _ => Vec::new(),
+            };
+            self.surface[i] = if walls.is_empty() {
+                test.is_surface(n, &f)
+            } else {
+                let f_test = mirrored_asymmetry(pos, kind, i, &pairs, &walls, re_nd, d_over_n0);
+                test.is_surface(n, &f_test)
+            };
             self.asymmetry[i] = f;
         }
         report.operators_s += t_ops.stop();
@@ -240,6 +318,59 @@ mod tests {
             }
         }
         assert_eq!(checked, 23 * 9);
+    }
+
+    /// The contact line with mirror walls: water 40 l0 wide and 12 deep against a wall at x = 0 (inner
+    /// surface; three layers of wall particles rising 6 l0 above the water), in a tank tilted by 0.3 rad
+    /// about a point away from it. The mirrored asymmetry flags the whole top layer, the wall column
+    /// too, and none of the rows below within 8 l0 of the wall, as the flat surface test does in the open.
+    #[test]
+    fn mirror_walls_flag_the_contact_line() {
+        let l0 = 0.01;
+        let pose = Pose::new(0.3, 0.0, Vec3::new(0.2, 0.5, 0.0));
+        let tank = TankBox {
+            length: 1.0,
+            height: 1.0,
+            breadth: 0.1,
+            dim: 2,
+            lid: false,
+        };
+        let (mut pos, mut kind, mut ij) = (Vec::new(), Vec::new(), Vec::new());
+        for j in 0..18i32 {
+            for i in -3..40i32 {
+                let (fluid, x) = (i >= 0, (i as f64 + 0.5) * l0);
+                if fluid && j >= 12 {
+                    continue;
+                }
+                pos.push(pose.to_world(&Vec3::new(x, (j as f64 + 0.5) * l0, 0.0)));
+                kind.push(if fluid { Kind::Fluid } else { Kind::Wall });
+                ij.push((i, j));
+            }
+        }
+        let nd = LatticeConstants::new(2, l0, 3.1);
+        let mut nl = NeighborList::default();
+        nl.build(&pos, |_| true, |_| true, nd.re, 2);
+        let test = SurfaceTest::new(&nd, 0.9, 0.8);
+        let mut pairs = NearPairs::default();
+        let mut checked = 0;
+        for (k, &(i, j)) in ij.iter().enumerate() {
+            if kind[k] != Kind::Fluid || i > 8 || j < 4 {
+                continue;
+            }
+            pairs.gather(&pos, &pos[k], nl.of(k), nd.re);
+            let (n, _) = density_and_asymmetry(&pos, k, &mut pairs, 2.0 / nd.n0);
+            let walls = walls_within(&pose.to_body(&pos[k]), &tank, &pose, nd.re);
+            assert_eq!(walls.len(), usize::from(i <= 2), "particle ({i}, {j})");
+            let f = mirrored_asymmetry(&pos, &kind, k, &pairs, &walls, nd.re, 2.0 / nd.n0);
+            assert_eq!(
+                test.is_surface(n, &f),
+                j == 11,
+                "particle ({i}, {j}): |F| {}",
+                f.norm()
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, 9 * 8);
     }
 
     /// An isolated drop (a 3 x 3 lattice block): every particle is on its surface.

@@ -40,7 +40,7 @@ pub fn density_and_asymmetry(
 /// lies no closer to i than its particle, so the pairs within re hold every image within re. The
 /// inward normals `walls` are world vectors with i's distance to each surface. Wall and dummy
 /// particles take no part: beside a wall the dry wall above the water would fill the upper side.
-/// Corners take one image per surface, none across both.
+/// In a corner the images across two or three surfaces count too.
 pub fn mirrored_asymmetry(
     pos: &[Vec3],
     kind: &[Kind],
@@ -60,9 +60,21 @@ pub fn mirrored_asymmetry(
             Vec3::zeros()
         }
     };
+    // Every non-empty set of the surfaces (they are orthogonal, so the reflections commute): one
+    // image per surface, and in a corner the images across two or three of them.
+    let sets = 1usize << walls.len();
+    let offset = |d: &Vec3, set: usize| -> Vec3 {
+        let mut o = *d;
+        for (k, &(n, d_i)) in walls.iter().enumerate() {
+            if set & (1 << k) != 0 {
+                o += n * (2.0 * (d_i - d.dot(&n)));
+            }
+        }
+        o
+    };
     let mut f = Vec3::zeros();
-    for &(n, d_i) in walls {
-        f += image(n * (2.0 * d_i));
+    for set in 1..sets {
+        f += image(offset(&Vec3::zeros(), set));
     }
     let found = pairs.j().iter().zip(pairs.w()).zip(pairs.quotient());
     for ((&j, &w), &w_over_r) in found {
@@ -72,9 +84,8 @@ pub fn mirrored_asymmetry(
         }
         let d = pi - pos[j];
         f += d * w_over_r;
-        for &(n, d_i) in walls {
-            let d_j = d_i - d.dot(&n);
-            f += image(d + n * (2.0 * d_j));
+        for set in 1..sets {
+            f += image(offset(&d, set));
         }
     }
     f * d_over_n0
@@ -320,10 +331,11 @@ mod tests {
         assert_eq!(checked, 23 * 9);
     }
 
-    /// The contact line with mirror walls: water 40 l0 wide and 12 deep against a wall at x = 0 (inner
-    /// surface; three layers of wall particles rising 6 l0 above the water), in a tank tilted by 0.3 rad
-    /// about a point away from it. The mirrored asymmetry flags the whole top layer, the wall column
-    /// too, and none of the rows below within 8 l0 of the wall, as the flat surface test does in the open.
+    /// The contact line and the corner with mirror walls: water 40 l0 wide and 12 deep on the bottom
+    /// (y = 0) against a wall at x = 0 (inner surfaces; three layers of wall particles, the side wall
+    /// rising 6 l0 above the water), in a tank tilted by 0.3 rad. The mirrored asymmetry flags the
+    /// whole top layer, the wall column too, and none of the rows below within 8 l0 of the wall, the
+    /// corner included, as the flat surface test does in the open; deeper than re the asymmetry vanishes.
     #[test]
     fn mirror_walls_flag_the_contact_line() {
         let l0 = 0.01;
@@ -336,13 +348,14 @@ mod tests {
             lid: false,
         };
         let (mut pos, mut kind, mut ij) = (Vec::new(), Vec::new(), Vec::new());
-        for j in 0..18i32 {
+        for j in -3..18i32 {
             for i in -3..40i32 {
-                let (fluid, x) = (i >= 0, (i as f64 + 0.5) * l0);
+                let fluid = i >= 0 && j >= 0;
                 if fluid && j >= 12 {
                     continue;
                 }
-                pos.push(pose.to_world(&Vec3::new(x, (j as f64 + 0.5) * l0, 0.0)));
+                let b = Vec3::new((i as f64 + 0.5) * l0, (j as f64 + 0.5) * l0, 0.0);
+                pos.push(pose.to_world(&b));
                 kind.push(if fluid { Kind::Fluid } else { Kind::Wall });
                 ij.push((i, j));
             }
@@ -354,13 +367,14 @@ mod tests {
         let mut pairs = NearPairs::default();
         let mut checked = 0;
         for (k, &(i, j)) in ij.iter().enumerate() {
-            if kind[k] != Kind::Fluid || i > 8 || j < 4 {
+            if kind[k] != Kind::Fluid || i > 8 {
                 continue;
             }
             pairs.gather(&pos, &pos[k], nl.of(k), nd.re);
             let (n, _) = density_and_asymmetry(&pos, k, &mut pairs, 2.0 / nd.n0);
             let walls = walls_within(&pose.to_body(&pos[k]), &tank, &pose, nd.re);
-            assert_eq!(walls.len(), usize::from(i <= 2), "particle ({i}, {j})");
+            let expected = usize::from(i <= 2) + usize::from(j <= 2);
+            assert_eq!(walls.len(), expected, "particle ({i}, {j})");
             let f = mirrored_asymmetry(&pos, &kind, k, &pairs, &walls, nd.re, 2.0 / nd.n0);
             assert_eq!(
                 test.is_surface(n, &f),
@@ -368,9 +382,17 @@ mod tests {
                 "particle ({i}, {j}): |F| {}",
                 f.norm()
             );
+            // More than re below the top, the fluid and its images fill the whole support.
+            if j <= 7 {
+                assert!(
+                    f.norm() < 1e-9 * nd.f0.max(1.0),
+                    "particle ({i}, {j}): |F| {}",
+                    f.norm()
+                );
+            }
             checked += 1;
         }
-        assert_eq!(checked, 9 * 8);
+        assert_eq!(checked, 9 * 12);
     }
 
     /// An isolated drop (a 3 x 3 lattice block): every particle is on its surface.

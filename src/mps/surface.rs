@@ -91,12 +91,12 @@ pub fn mirrored_asymmetry(
     f * d_over_n0
 }
 
-/// The inner wall surfaces within `re` of body-frame point `b`: their inward normals in the world
-/// frame (through `pose`) and the distances to them.
-pub fn walls_within(b: &Vec3, tank: &TankBox, pose: &Pose, re: f64) -> Vec<(Vec3, f64)> {
+/// The inner wall surfaces within `re` of body-frame point `b`, into `out` (cleared first): their
+/// inward normals in the world frame (through `pose`) and the distances to them.
+pub fn walls_within(b: &Vec3, tank: &TankBox, pose: &Pose, re: f64, out: &mut Vec<(Vec3, f64)>) {
     let upper = [tank.length, tank.height, tank.breadth];
     let axes = if tank.dim == 3 { 3 } else { 2 };
-    let mut out = Vec::new();
+    out.clear();
     for a in 0..axes {
         let has_upper = a != 1 || tank.lid;
         for (d, inward) in [(b[a], 1.0), (upper[a] - b[a], -1.0)] {
@@ -108,7 +108,6 @@ pub fn walls_within(b: &Vec3, tank: &TankBox, pose: &Pose, re: f64) -> Vec<(Vec3
             out.push((pose.vector_to_world(&n), d));
         }
     }
-    out
 }
 
 /// The free-surface test: a particle is on the surface (Dirichlet) when |F_i| > alpha |F0| or, the
@@ -172,6 +171,7 @@ impl Fluid<'_> {
         let mirror = self.pose.filter(|_| self.params.surface_mirror_walls);
         self.near.clear();
         let mut pairs = NearPairs::default();
+        let mut walls = Vec::new();
         for i in 0..self.nbrs.start.len().saturating_sub(1) {
             let owned_in_scene = i < n_owned && self.in_scene[i];
             if kind[i] == Kind::Wall {
@@ -189,12 +189,10 @@ impl Fluid<'_> {
             }
             let (n, f) = density_and_asymmetry(pos, i, &mut pairs, d_over_n0);
             self.number_density[i] = n;
-            let walls = match mirror {
-                Some(pose) if kind[i] == Kind::Fluid => {
-                    walls_within(&pose.to_body(&pos[i]), &self.tank, &pose, re_nd)
-                }
-                _ => Vec::new(),
-            };
+            walls.clear();
+            if let Some(pose) = mirror.filter(|_| kind[i] == Kind::Fluid) {
+                walls_within(&pose.to_body(&pos[i]), &self.tank, &pose, re_nd, &mut walls);
+            }
             self.surface[i] = if walls.is_empty() {
                 test.is_surface(n, &f)
             } else {
@@ -365,14 +363,14 @@ mod tests {
         nl.build(&pos, |_| true, |_| true, nd.re, 2);
         let test = SurfaceTest::new(&nd, 0.9, 0.8);
         let mut pairs = NearPairs::default();
-        let mut checked = 0;
+        let (mut walls, mut checked) = (Vec::new(), 0);
         for (k, &(i, j)) in ij.iter().enumerate() {
             if kind[k] != Kind::Fluid || i > 8 {
                 continue;
             }
             pairs.gather(&pos, &pos[k], nl.of(k), nd.re);
             let (n, _) = density_and_asymmetry(&pos, k, &mut pairs, 2.0 / nd.n0);
-            let walls = walls_within(&pose.to_body(&pos[k]), &tank, &pose, nd.re);
+            walls_within(&pose.to_body(&pos[k]), &tank, &pose, nd.re, &mut walls);
             let expected = usize::from(i <= 2) + usize::from(j <= 2);
             assert_eq!(walls.len(), expected, "particle ({i}, {j})");
             let f = mirrored_asymmetry(&pos, &kind, k, &pairs, &walls, nd.re, 2.0 / nd.n0);

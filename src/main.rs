@@ -493,8 +493,16 @@ fn print_summary(c: &Case) -> anyhow::Result<()> {
         println!("  particles: none (empty tank: the roll equation alone, no PPE)");
     }
     println!(
-        "  l0 = {} m; radii {} l0 (number density, gradient) and {} l0 (Laplacian); gamma {}; surface alpha {} |F0|, beta {} n0",
-        n.l0, n.re_number_density, n.re_laplacian, n.gamma, n.surface_alpha, n.surface_beta
+        "  l0 = {} m; radii {} l0 (number density, gradient) and {} l0 (Laplacian); {}; surface alpha {} |F0|, beta {} n0",
+        n.l0,
+        n.re_number_density,
+        n.re_laplacian,
+        match n.density_time {
+            Some(tau) => format!("density term of restoring time {tau} s"),
+            None => format!("gamma {}", n.gamma),
+        },
+        n.surface_alpha,
+        n.surface_beta
     );
     match n.dt_policy {
         mps_petsc::config::case::DtPolicy::Fixed => println!("  dt: fixed {} s", n.dt),

@@ -4,8 +4,8 @@
 //! first violation is returned, naming the file and the key.
 
 use super::case::{
-    Case, CaseError, CollisionModel, DsWalls, DtPolicy, MotionMode, SideWalls, SignalSpec,
-    Turbulence, REQUIRED_FIELDS, SNAPSHOT_FIELDS,
+    Case, CaseError, CollisionModel, DsWalls, DtPolicy, MotionMode, PpeSource, SideWalls,
+    SignalSpec, Turbulence, REQUIRED_FIELDS, SNAPSHOT_FIELDS,
 };
 
 impl Case {
@@ -91,6 +91,20 @@ impl Case {
                 "numerics.gamma",
                 format!("must be in [0, 1], got {}", n.gamma),
             ));
+        }
+        if let Some(c) = n.density_time {
+            if !(c.is_finite() && c > 0.0) {
+                return Err(self.bad(
+                    "numerics.density_time",
+                    format!("must be a positive time in s, got {c}"),
+                ));
+            }
+            if n.ppe_source == PpeSource::Ecs {
+                return Err(self.bad(
+                    "numerics.density_time",
+                    "ppe_source = \"ecs\" has no density-term weight to set",
+                ));
+            }
         }
         if !(n.surface_alpha > 0.0 && n.surface_alpha < 1.5) {
             return Err(self.bad(

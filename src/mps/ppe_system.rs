@@ -80,7 +80,7 @@ impl Fluid<'_> {
             d_over_n0: prm.dim as f64 / self.nd.n0,
             n0: self.nd.n0,
             kc: 1.0 / (prm.sound_speed * dt).powi(2),
-            gamma: prm.gamma,
+            gamma: prm.gamma_at(dt),
             rho: prm.density,
             dt,
             filled_n0: prm

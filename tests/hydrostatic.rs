@@ -107,6 +107,7 @@ fn run_case(r: &Run) -> Outcome {
     assert_eq!(n_fluid[0] as usize, ids.len());
     let ke = *s.column("kinetic_energy").unwrap().last().unwrap();
     let pe_scale = ids.len() as f64 * mass_scale * g * level;
+    assert_energy_budget_closes(&s, pe_scale);
     println!("{name}: KE {ke:.3e} J against M g h = {pe_scale:.3e} J");
     assert!(ke < ke_bound * pe_scale, "kinetic energy {ke} J too large");
     Outcome {
@@ -114,6 +115,22 @@ fn run_case(r: &Run) -> Outcome {
         bias: err_sum / deep.max(1) as f64 / (rho * g * l0),
         ids,
         pressure_by_id,
+    }
+}
+
+/// The step's energy changes by phase (`de_*`) add up to the change of E_k + E_p between rows, to
+/// rounding of the energy scale `scale` (J): no phase changes the energy outside its bracket.
+fn assert_energy_budget_closes(s: &Series, scale: f64) {
+    let col = |name: &str| s.column(name).unwrap();
+    let (ke, pe) = (col("kinetic_energy"), col("potential_energy"));
+    let phases = ["de_projection", "de_shift", "de_close", "de_guard"].map(col);
+    for k in 1..ke.len() {
+        let change = ke[k] + pe[k] - ke[k - 1] - pe[k - 1];
+        let budget: f64 = phases.iter().map(|c| c[k]).sum();
+        assert!(
+            (change - budget).abs() < 1e-9 * scale,
+            "row {k}: E changes by {change:.6e} J, the phases by {budget:.6e} J"
+        );
     }
 }
 
@@ -374,6 +391,9 @@ fn still_water_2d_with(name: &str, end: f64, sets: &[&str]) -> Vec<std::path::Pa
     }
     let out = common::run(0, &args, 300);
     assert!(out.status.success(), "{}", common::text(&out));
+    // A row every 10 steps, with Lind shifting and dynamic stabilisation: the budget over steps.
+    let s = Series::read_csv(&dir.join("series.csv")).unwrap();
+    assert_energy_budget_closes(&s, s.column("potential_energy").unwrap()[0]);
     snapshots(&dir)
 }
 

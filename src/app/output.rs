@@ -29,6 +29,8 @@ pub struct Row<'r> {
     pub front: f64,
     pub report: &'r StepReport,
     pub sample: &'r MotionSample,
+    /// The fluid's energy change by phase since the previous row, J.
+    pub energy: [f64; 4],
 }
 
 /// A series column: its name and its value in a row.
@@ -36,7 +38,7 @@ pub type Column = (&'static str, fn(&Row) -> f64);
 
 /// The series columns, in file order; docs/output.md documents each one. The header and every row are
 /// taken from this one table.
-pub const COLUMNS: [Column; 36] = [
+pub const COLUMNS: [Column; 40] = [
     ("t", |r| r.t),
     ("dt", |r| r.dt),
     ("ppe_iterations", |r| r.report.ppe.iterations as f64),
@@ -75,6 +77,10 @@ pub const COLUMNS: [Column; 36] = [
     ("ghost_ratio", |r| r.report.ghost_ratio),
     ("ppe_mallocs", |r| r.report.ppe.mallocs),
     ("rejected_steps", |r| r.retries as f64),
+    ("de_projection", |r| r.energy[0]),
+    ("de_shift", |r| r.energy[1]),
+    ("de_close", |r| r.energy[2]),
+    ("de_guard", |r| r.energy[3]),
 ];
 
 /// The column `output.surge_front` adds after [`COLUMNS`] (the probes' columns follow).
@@ -144,6 +150,9 @@ impl<'a> Run<'a> {
             .clock
             .step
             .is_multiple_of(self.case.output.series_every as u64);
+        for (sum, de) in self.energy_since_row.iter_mut().zip(report.energy_change) {
+            *sum += de;
+        }
         // Collective (every rank evaluates), only on the steps that write a row.
         let probe_values = match self.fluid.as_ref() {
             Some(f) if row_due && !self.probes.is_empty() => {
@@ -160,7 +169,11 @@ impl<'a> Run<'a> {
             front,
             report,
             sample: &self.sample,
+            energy: self.energy_since_row,
         };
+        if row_due {
+            self.energy_since_row = [0.0; 4];
+        }
         let surge_front = self.case.output.surge_front;
         let series = &mut self.series;
         on_root(&self.domain, || match series {

@@ -204,6 +204,8 @@ pub(super) struct Run<'a> {
     /// Step tries rejected so far, and in the step in progress.
     pub(super) rejected_steps: u64,
     pub(super) retries_this_step: u64,
+    /// The fluid's energy change by phase over the steps since the last series row, J.
+    pub(super) energy_since_row: [f64; 4],
 }
 
 /// Runs a case to its end time. Collective: every rank calls it with the same case.

@@ -15,6 +15,8 @@ pub struct Local {
     pub q: f64,
     /// Particles mirrored by the wall guard.
     pub guarded: u64,
+    /// Change of this rank's fluid E_k + E_p over each [`crate::mps::step::EnergyPhase`], J.
+    pub energy_change: [f64; 4],
 }
 
 impl Fluid<'_> {
@@ -73,6 +75,18 @@ impl Fluid<'_> {
         report.q_fluid_momentum = -dl / dt + weight;
         report.through_wall = domain.sum_u64(through);
         report.wall_guard = domain.sum_u64(local.guarded);
+        report.energy_change = local.energy_change;
+        domain.sum_f64s(&mut report.energy_change);
+    }
+
+    /// E_k + E_p = sum m (|u|^2 / 2 + g y) over the owned fluid particles (world frame).
+    pub(super) fn mechanical_energy(&self) -> f64 {
+        let prm = &self.params;
+        let e: f64 = (0..self.p.n_owned)
+            .filter(|&i| self.p.kind[i] == Kind::Fluid)
+            .map(|i| 0.5 * self.p.vel[i].norm_squared() + prm.gravity * self.p.pos[i].y)
+            .sum();
+        prm.mass() * e
     }
 
     /// Angular momentum about the roll axis (z) of the owned fluid particles, L = sum m (r - c) x u.

@@ -497,8 +497,8 @@ fn print_summary(c: &Case) -> anyhow::Result<()> {
         n.l0,
         n.re_number_density,
         n.re_laplacian,
-        match n.density_time {
-            Some(tau) => format!("density term of restoring time {tau} s"),
+        match n.density_speed {
+            Some(c) => format!("density term of speed {c} m/s"),
             None => format!("gamma {}", n.gamma),
         },
         n.surface_alpha,

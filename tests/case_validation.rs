@@ -59,8 +59,8 @@ fn invalid_cases_are_rejected_with_file_key_and_reason() {
         ),
         ("numerics.gamma=2.0", &["numerics.gamma"]),
         (
-            "numerics.density_time=-0.02",
-            &["numerics.density_time", "positive"],
+            "numerics.density_speed=-0.2",
+            &["numerics.density_speed", "positive"],
         ),
         (
             "numerics.dt_policy=\"sometimes\"",
@@ -228,15 +228,16 @@ fn the_default_skin_follows_the_time_step_policy() {
     assert!((set.0 - 0.4).abs() < 1e-12, "{set:?}");
 }
 
-/// With `density_time` the density term's weight follows the step as (dt / tau)^2, so its stiffness
-/// gamma rho / dt^2 = rho / tau^2 is the same at every step (capped at gamma = 1); without it gamma
-/// is the case's at any step. ECS, which has no such weight, rejects the key.
+/// With `density_speed` the density term's weight follows the step as (c_n dt / l0)^2, so its
+/// stiffness gamma rho / dt^2 = rho c_n^2 / l0^2 is the same at every step (capped at gamma = 1);
+/// without it gamma is the case's at any step. ECS, which has no such weight, rejects the key.
 #[test]
-fn the_density_time_sets_a_stiffness_independent_of_the_step() {
-    let c = load(&base(), &["numerics.density_time=0.02"]).expect("valid case");
+fn the_density_speed_sets_a_stiffness_independent_of_the_step() {
+    let c = load(&base(), &["numerics.density_speed=0.2"]).expect("valid case");
     let fp = FluidParams::from_case(&c);
+    let l0 = c.numerics.l0;
     let stiffness = |dt: f64| fp.gamma_at(dt) * fp.density / (dt * dt);
-    let want = fp.density / (0.02 * 0.02);
+    let want = fp.density * 0.04 / (l0 * l0);
     for dt in [2e-4, 6e-4, 2e-3] {
         let s = stiffness(dt);
         assert!(
@@ -244,18 +245,18 @@ fn the_density_time_sets_a_stiffness_independent_of_the_step() {
             "dt {dt}: {s} against {want}"
         );
     }
-    // The still-water step of the CFL cases: the weight there is the default gamma's.
+    // At 4 mm and the still-water step of the CFL cases, 0.2 m/s is the default gamma.
     assert!((fp.gamma_at(2e-3) - 0.01).abs() < 1e-15);
     assert_eq!(fp.gamma_at(0.1), 1.0, "the weight is capped at 1");
     let fixed = FluidParams::from_case(&load(&base(), &["numerics.gamma=0.02"]).unwrap());
     assert_eq!((fixed.gamma_at(2e-4), fixed.gamma_at(2e-3)), (0.02, 0.02));
     let err = load(
         &base(),
-        &["numerics.density_time=0.02", "numerics.ppe_source=\"ecs\""],
+        &["numerics.density_speed=0.2", "numerics.ppe_source=\"ecs\""],
     )
     .unwrap_err();
     assert!(
-        err.contains("numerics.density_time") && err.contains("ecs"),
+        err.contains("numerics.density_speed") && err.contains("ecs"),
         "{err}"
     );
 }

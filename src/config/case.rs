@@ -207,10 +207,10 @@ pub struct NumericsSpec {
     /// Weight of the number-density term in the mixed PPE source (docs/method.md).
     #[serde(default = "default_gamma")]
     pub gamma: f64,
-    /// Restoring time tau of the density term, s: gamma = (dt / tau)^2 at each step in place of a
-    /// fixed gamma, so the term's stiffness rho / tau^2 does not follow the CFL step (docs/method.md).
+    /// Speed c_n of the density term, m/s: gamma = (c_n dt / l0)^2 at each step in place of a fixed
+    /// gamma, so the term's stiffness does not follow the CFL step (docs/method.md).
     #[serde(default)]
-    pub density_time: Option<f64>,
+    pub density_speed: Option<f64>,
     /// Free-surface threshold as a fraction of |F0| (alpha = surface_alpha |F0|).
     #[serde(default = "default_alpha")]
     pub surface_alpha: f64,

@@ -104,7 +104,7 @@ pub const KEYS: &[Key] = &[
     k("numerics.re_number_density", "l0", T("3.1"), "radius of number density, gradient and divergence"),
     k("numerics.re_laplacian", "l0", T("3.1"), "radius of the Laplacian (PPE, viscosity) and of the probes"),
     k("numerics.gamma", "", T("0.01"), "weight of the number-density term of the mixed PPE source"),
-    k("numerics.density_time", "s", Unset("gamma fixed"), "restoring time tau of the density term: gamma = min(1, (dt / tau)^2) at each step, so its stiffness gamma rho / dt^2 = rho / tau^2 does not follow the step; gamma not read"),
+    k("numerics.density_speed", "m/s", Unset("gamma fixed"), "speed c_n of the density term: gamma = min(1, (c_n dt / l0)^2) at each step, so its stiffness gamma rho / dt^2 = rho c_n^2 / l0^2 does not follow the step; gamma not read"),
     k("numerics.surface_alpha", "|F0|", T("0.9"), "free surface: asymmetry |F| above alpha |F0|"),
     k("numerics.surface_beta", "n0", T("0.8"), "free surface without the asymmetry test: n below beta n0"),
     k("numerics.surface_walls", "", T("\"particles\""), "free surface: what the asymmetry sees at the walls: `\"particles\"` (the wall particles; the dry wall above the water hides the contact line) or `\"mirror\"` (the fluid neighbours and their images across the inner wall surfaces)"),

@@ -92,16 +92,16 @@ impl Case {
                 format!("must be in [0, 1], got {}", n.gamma),
             ));
         }
-        if let Some(c) = n.density_time {
+        if let Some(c) = n.density_speed {
             if !(c.is_finite() && c > 0.0) {
                 return Err(self.bad(
-                    "numerics.density_time",
-                    format!("must be a positive time in s, got {c}"),
+                    "numerics.density_speed",
+                    format!("must be a positive speed in m/s, got {c}"),
                 ));
             }
             if n.ppe_source == PpeSource::Ecs {
                 return Err(self.bad(
-                    "numerics.density_time",
+                    "numerics.density_speed",
                     "ppe_source = \"ecs\" has no density-term weight to set",
                 ));
             }

@@ -43,8 +43,8 @@ pub struct FluidParams {
     /// m/s^2, along -y of the world frame.
     pub gravity: f64,
     pub gamma: f64,
-    /// Restoring time of the density term, s: with it the weight is [`FluidParams::gamma_at`] of the step.
-    pub density_time: Option<f64>,
+    /// Speed of the density term, m/s: with it the weight is [`FluidParams::gamma_at`] of the step.
+    pub density_speed: Option<f64>,
     pub alpha: f64,
     pub beta: f64,
     /// Artificial sound speed of the PPE compressibility term, m/s.
@@ -132,7 +132,7 @@ impl FluidParams {
             viscosity: case.fluid.kinematic_viscosity,
             gravity: case.fluid.gravity,
             gamma: n.gamma,
-            density_time: n.density_time,
+            density_speed: n.density_speed,
             alpha: n.surface_alpha,
             beta: n.surface_beta,
             sound_speed: n.sound_speed,
@@ -174,12 +174,12 @@ impl FluidParams {
         }
     }
 
-    /// The density term's weight at the step `dt`: gamma, or (dt / tau)^2 with a restoring time tau.
-    /// In lap P = ... - gamma rho/dt^2 (n* - n0)/n0 the latter is rho/tau^2 (n* - n0)/n0: an elastic
-    /// term of speed l0 / tau whose stiffness does not follow the step.
+    /// The density term's weight at the step `dt`: gamma, or (c_n dt / l0)^2 with a speed c_n. In
+    /// lap P = ... - gamma rho/dt^2 (n* - n0)/n0 the latter is rho c_n^2 / l0^2 (n* - n0)/n0: an
+    /// elastic term of sound speed about c_n whose stiffness does not follow the step.
     pub fn gamma_at(&self, dt: f64) -> f64 {
-        match self.density_time {
-            Some(tau) => (dt / tau).powi(2).min(1.0),
+        match self.density_speed {
+            Some(c) => (c * dt / self.l0).powi(2).min(1.0),
             None => self.gamma,
         }
     }

@@ -8,8 +8,9 @@ For each window [a, b): the mean power (mW; in 2D per tank breadth as the series
 phases puts into the fluid's mechanical energy E = E_k + E_p (the series' de_projection, de_shift,
 de_close, de_guard summed over the window's rows and divided by its length), their sum, the change of
 E over the window divided by its length (the two agree: the budget closes), and E_k at the window's
-end (mJ). In a tank at rest every positive mean power is a numerical source: viscosity only removes
-energy.
+end (mJ). Then the same for E_k alone (the dk_* columns): where the kinetic energy, the noise of still
+water, comes from and goes. In a tank at rest every positive mean power of E is a numerical source:
+viscosity only removes energy.
 """
 import csv
 import sys
@@ -24,14 +25,22 @@ def main():
     edges = [float(s) for s in (args[1] if len(args) > 1 else "0,0.5,1,2,4,8,12,16,20").split(",")]
     rows = list(csv.DictReader(open(f"{args[0]}/series.csv")))
     t = [float(r["t"]) for r in rows]
-    e = [float(r["kinetic_energy"]) + float(r["potential_energy"]) for r in rows]
-    print("window (s)\t" + "\t".join(p[3:] for p in PHASES) + "\tsum\tdE/dt\tE_k end (mJ)   [mW]")
+    for label, prefix, e in [
+        ("E_k + E_p", "de_", [float(r["kinetic_energy"]) + float(r["potential_energy"]) for r in rows]),
+        ("E_k", "dk_", [float(r["kinetic_energy"]) for r in rows]),
+    ]:
+        print(f"{label}, mean power (mW)")
+        table(rows, t, e, edges, [prefix + p[3:] for p in PHASES])
+
+
+def table(rows, t, e, edges, columns):
+    print("window (s)\t" + "\t".join(p[3:] for p in columns) + "\tsum\tdE/dt\tE_k end (mJ)")
     for a, b in zip(edges, edges[1:]):
         idx = [k for k in range(1, len(rows)) if a <= t[k] < b]
         if not idx:
             continue
         span = t[idx[-1]] - t[idx[0] - 1]
-        sums = [sum(float(rows[k][p]) for k in idx) for p in PHASES]
+        sums = [sum(float(rows[k][p]) for k in idx) for p in columns]
         de = e[idx[-1]] - e[idx[0] - 1]
         ke = float(rows[idx[-1]]["kinetic_energy"])
         cells = [f"{1e3 * s / span:+.4f}" for s in sums]

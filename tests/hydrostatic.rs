@@ -118,18 +118,26 @@ fn run_case(r: &Run) -> Outcome {
     }
 }
 
-/// The step's energy changes by phase (`de_*`) add up to the change of E_k + E_p between rows, to
+/// The step's energy changes by phase (`de_*`, and `dk_*` for E_k alone) add up to the change of E_k + E_p (E_k) between rows, to
 /// rounding of the energy scale `scale` (J): no phase changes the energy outside its bracket.
 fn assert_energy_budget_closes(s: &Series, scale: f64) {
     let col = |name: &str| s.column(name).unwrap();
     let (ke, pe) = (col("kinetic_energy"), col("potential_energy"));
-    let phases = ["de_projection", "de_shift", "de_close", "de_guard"].map(col);
+    let phases = ["projection", "shift", "close", "guard"];
+    let mechanical = phases.map(|p| col(&format!("de_{p}")));
+    let kinetic = phases.map(|p| col(&format!("dk_{p}")));
     for k in 1..ke.len() {
         let change = ke[k] + pe[k] - ke[k - 1] - pe[k - 1];
-        let budget: f64 = phases.iter().map(|c| c[k]).sum();
+        let budget: f64 = mechanical.iter().map(|c| c[k]).sum();
         assert!(
             (change - budget).abs() < 1e-9 * scale,
             "row {k}: E changes by {change:.6e} J, the phases by {budget:.6e} J"
+        );
+        let change = ke[k] - ke[k - 1];
+        let budget: f64 = kinetic.iter().map(|c| c[k]).sum();
+        assert!(
+            (change - budget).abs() < 1e-9 * scale,
+            "row {k}: E_k changes by {change:.6e} J, the phases by {budget:.6e} J"
         );
     }
 }

@@ -29,8 +29,8 @@ pub struct Row<'r> {
     pub front: f64,
     pub report: &'r StepReport,
     pub sample: &'r MotionSample,
-    /// The fluid's energy change by phase since the previous row, J.
-    pub energy: [f64; 4],
+    /// The fluid's energy change by phase since the previous row (E_k + E_p, then E_k), J.
+    pub energy: [f64; 8],
 }
 
 /// A series column: its name and its value in a row.
@@ -38,7 +38,7 @@ pub type Column = (&'static str, fn(&Row) -> f64);
 
 /// The series columns, in file order; docs/output.md documents each one. The header and every row are
 /// taken from this one table.
-pub const COLUMNS: [Column; 40] = [
+pub const COLUMNS: [Column; 44] = [
     ("t", |r| r.t),
     ("dt", |r| r.dt),
     ("ppe_iterations", |r| r.report.ppe.iterations as f64),
@@ -81,6 +81,10 @@ pub const COLUMNS: [Column; 40] = [
     ("de_shift", |r| r.energy[1]),
     ("de_close", |r| r.energy[2]),
     ("de_guard", |r| r.energy[3]),
+    ("dk_projection", |r| r.energy[4]),
+    ("dk_shift", |r| r.energy[5]),
+    ("dk_close", |r| r.energy[6]),
+    ("dk_guard", |r| r.energy[7]),
 ];
 
 /// The column `output.surge_front` adds after [`COLUMNS`] (the probes' columns follow).
@@ -172,7 +176,7 @@ impl<'a> Run<'a> {
             energy: self.energy_since_row,
         };
         if row_due {
-            self.energy_since_row = [0.0; 4];
+            self.energy_since_row = [0.0; 8];
         }
         let surge_front = self.case.output.surge_front;
         let series = &mut self.series;

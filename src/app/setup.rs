@@ -205,7 +205,7 @@ impl<'a> Run<'a> {
             first_step,
             rejected_steps: 0,
             retries_this_step: 0,
-            energy_since_row: [0.0; 4],
+            energy_since_row: [0.0; 8],
             n_fluid: 0,
         };
         let (step, t) = (run.clock.step, run.clock.t);

@@ -205,7 +205,7 @@ pub(super) struct Run<'a> {
     pub(super) rejected_steps: u64,
     pub(super) retries_this_step: u64,
     /// The fluid's energy change by phase over the steps since the last series row, J.
-    pub(super) energy_since_row: [f64; 4],
+    pub(super) energy_since_row: [f64; 8],
 }
 
 /// Runs a case to its end time. Collective: every rank calls it with the same case.

@@ -15,8 +15,9 @@ pub struct Local {
     pub q: f64,
     /// Particles mirrored by the wall guard.
     pub guarded: u64,
-    /// Change of this rank's fluid E_k + E_p over each [`crate::mps::step::EnergyPhase`], J.
-    pub energy_change: [f64; 4],
+    /// Change of this rank's fluid E_k + E_p over each [`crate::mps::step::EnergyPhase`], then of
+    /// its E_k, J.
+    pub energy_change: [f64; 8],
 }
 
 impl Fluid<'_> {
@@ -79,14 +80,15 @@ impl Fluid<'_> {
         domain.sum_f64s(&mut report.energy_change);
     }
 
-    /// E_k + E_p = sum m (|u|^2 / 2 + g y) over the owned fluid particles (world frame).
-    pub(super) fn mechanical_energy(&self) -> f64 {
+    /// [E_k, E_p] = sum m [|u|^2 / 2, g y] over the owned fluid particles (world frame).
+    pub(super) fn energies(&self) -> [f64; 2] {
         let prm = &self.params;
-        let e: f64 = (0..self.p.n_owned)
-            .filter(|&i| self.p.kind[i] == Kind::Fluid)
-            .map(|i| 0.5 * self.p.vel[i].norm_squared() + prm.gravity * self.p.pos[i].y)
-            .sum();
-        prm.mass() * e
+        let (mut ke, mut pe) = (0.0, 0.0);
+        for i in (0..self.p.n_owned).filter(|&i| self.p.kind[i] == Kind::Fluid) {
+            ke += 0.5 * self.p.vel[i].norm_squared();
+            pe += prm.gravity * self.p.pos[i].y;
+        }
+        [prm.mass() * ke, prm.mass() * pe]
     }
 
     /// Angular momentum about the roll axis (z) of the owned fluid particles, L = sum m (r - c) x u.

@@ -315,9 +315,9 @@ pub struct StepReport {
     /// Check on q_fluid from momentum: -(dL/dt) + the moment of the fluid's weight, N m (L the fluid's
     /// angular momentum about the axis). It holds every force on the fluid: pressure, collisions, viscosity.
     pub q_fluid_momentum: f64,
-    /// Change of the fluid's mechanical energy E_k + E_p over each group of phases, J, summed over
-    /// ranks: [`EnergyPhase`] order.
-    pub energy_change: [f64; 4],
+    /// Change of the fluid's mechanical energy E_k + E_p over each group of phases (k, in
+    /// [`EnergyPhase`] order), then of its E_k alone (4 + k), J, summed over ranks.
+    pub energy_change: [f64; 8],
 }
 
 /// The groups of phases whose energy change the step reports.
@@ -633,7 +633,7 @@ impl<'p> Fluid<'p> {
         // At r^n: ownership, ghosts, neighbour lists (kept from an earlier step while they still hold).
         self.lists_at_rn(domain, dt, pose_old, step, &mut report)?;
         let l_start = self.angular_momentum(pose_new);
-        let mut energy = [self.mechanical_energy(); 5];
+        let mut energy = [self.energies(); 5];
         // Predictor: the eddy viscosity at r^n, u* (gravity), then r* (walls to the new pose).
         self.eddy_viscosity(domain)?;
         let q_side = self.predict(dt, pose_old, pose_new, &mut report);
@@ -652,10 +652,10 @@ impl<'p> Fluid<'p> {
         let q_walls = self.wall_moment(pose_new);
         // Corrector: u^(n+1) (viscosity and pressure at r*), r^(n+1), shifting.
         self.correct(dt, &mut report);
-        energy[1] = self.mechanical_energy();
+        energy[1] = self.energies();
         self.shift();
         self.lind_shift(domain, dt, &mut report)?;
-        energy[2] = self.mechanical_energy();
+        energy[2] = self.energies();
         // Close pairs (collisions or dynamic stabilisation) and guards at r^(n+1).
         if self.params.ds_distance.is_some() {
             self.dynamic_stabilization(domain, dt, &mut report)?;
@@ -663,16 +663,20 @@ impl<'p> Fluid<'p> {
             self.collisions(domain, dt, &mut report)?;
         }
         self.hook_after_collisions(step, rank);
-        energy[3] = self.mechanical_energy();
+        energy[3] = self.energies();
         let guarded = self.wall_guard(pose_new);
         self.reject_crossing(domain, guarded, dt)?;
-        energy[4] = self.mechanical_energy();
+        energy[4] = self.energies();
         self.check_particles(domain, pose_new, dt, step, time)?;
         let local = Local {
             l_start,
             q: q_walls + q_side,
             guarded,
-            energy_change: std::array::from_fn(|k| energy[k + 1] - energy[k]),
+            energy_change: std::array::from_fn(|k| {
+                let (phase, kinetic) = (k % 4, usize::from(k >= 4));
+                let total = |e: [f64; 2]| if kinetic == 1 { e[0] } else { e[0] + e[1] };
+                total(energy[phase + 1]) - total(energy[phase])
+            }),
         };
         self.diagnostics(domain, dt, pose_new, &local, &mut report);
         Ok(report)

@@ -15,8 +15,8 @@ pub struct Local {
     pub q: f64,
     /// Particles mirrored by the wall guard.
     pub guarded: u64,
-    /// Change of this rank's fluid E_k + E_p over each [`crate::mps::step::EnergyPhase`], then of
-    /// its E_k, J.
+    /// Change of this rank's fluid E_k + E_p over each group of phases, then of its E_k, J
+    /// ([`StepReport::energy_change`]).
     pub energy_change: [f64; 8],
 }
 

@@ -33,6 +33,7 @@ pub mod guards;
 pub mod higher_order;
 pub mod neighbors;
 pub mod operators;
+pub mod params;
 pub mod ppe_rows;
 pub mod ppe_system;
 pub mod predictor;

@@ -63,6 +63,10 @@ fn invalid_cases_are_rejected_with_file_key_and_reason() {
             &["numerics.density_speed", "positive"],
         ),
         (
+            "numerics.dry_walls=\"damp\"",
+            &["dry_walls", "unknown variant"],
+        ),
+        (
             "numerics.dt_policy=\"sometimes\"",
             &["dt_policy", "unknown variant"],
         ),
@@ -226,6 +230,20 @@ fn the_default_skin_follows_the_time_step_policy() {
     assert!((high.0 - 2.0).abs() < 1e-12, "{high:?}");
     let set = skin(&["numerics.dt_policy=\"cfl\"", "numerics.skin=0.4"]);
     assert!((set.0 - 0.4).abs() < 1e-12, "{set:?}");
+}
+
+/// The walls above the water can be air only where the walls are outside the PPE.
+#[test]
+fn dry_walls_as_air_need_walls_outside_the_ppe() {
+    let sets = [
+        "numerics.dry_walls=\"air\"",
+        "numerics.wall_pressure=\"ppe\"",
+    ];
+    let err = load(&base(), &sets).expect_err("air walls that solve the PPE");
+    for word in [FILE, "numerics.dry_walls", "wall_pressure"] {
+        assert!(err.contains(word), "{word} missing from: {err}");
+    }
+    assert!(load(&base(), &sets[..1]).is_ok());
 }
 
 /// With `density_speed` the density term's weight follows the step as (c_n dt / l0)^2, so its

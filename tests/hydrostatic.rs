@@ -409,7 +409,12 @@ fn still_water_2d_with(name: &str, end: f64, sets: &[&str]) -> Vec<std::path::Pa
 /// error of the pressure of the fluid deeper than 3 l0 against rho g (h - y), relative, and the
 /// fluid's rms speed, m/s.
 fn still_water_figures(path: &std::path::Path) -> (f64, f64, f64) {
-    let (l0, level, rho, g) = (0.004, 0.092, 998.0, 9.81);
+    still_water_figures_at(path, 0.004, 0.092)
+}
+
+/// [`still_water_figures`] of a run of spacing `l0` (m) whose water's top is at `level` (m).
+fn still_water_figures_at(path: &std::path::Path, l0: f64, level: f64) -> (f64, f64, f64) {
+    let (rho, g) = (998.0, 9.81);
     let s = read_snapshot(path).expect("snapshot");
     let (dim, p) = (s.dim, s.pressure.as_deref().expect("pressure"));
     let vel = s.velocity.as_deref().expect("velocity");
@@ -487,6 +492,58 @@ fn still_water_2d_twenty_seconds_at_the_cfl_step() {
         late <= 1.2 * early,
         "the noise grows: {late} against {early} m/s"
     );
+}
+
+/// Still water in a 0.12 m long section of the TC9 tank with the scheme of `cases/still_water_3d.toml`
+/// (3D, 6 mm: the corrected gradient, the walls above the water as air, the mirror surface test),
+/// from zero pressure, 3 s on 1 rank, a snapshot every 0.5 s. The section keeps the tank's breadth,
+/// depth and spacing, so its front and back walls carry the same contact lines. From 0.5 s on the
+/// pressure of the particles deeper than 3 l0 must be within 1.5% (L2) of rho g (h - y), h the
+/// lattice's 90 mm (measured 0.03-0.34%); from 1 s on the fluid's rms speed at most the 2 mm/s target
+/// (measured 0.40-0.81 mm/s). The same section with the scheme that the case had before (P_min
+/// repulsion beside the surface and the walls, the dry walls as walls, the plain surface test)
+/// moves at 3.0-6.2 mm/s over 1-3 s (docs/stability.md section 20).
+#[test]
+fn still_water_3d_section_with_the_dry_walls_as_air() {
+    let dir = common::scratch("still_water_3d_section");
+    let out = common::run(
+        0,
+        &[
+            "run",
+            "cases/still_water_3d.toml",
+            "-q",
+            "--out",
+            dir.to_str().unwrap(),
+            "--set",
+            "tank.length=0.12",
+            "--set",
+            "tank.height=0.2",
+            "--set",
+            "tank.axis_height=0.19",
+            "--set",
+            "numerics.end_time=3",
+            "--set",
+            "output.snapshot_interval=0.5",
+        ],
+        900,
+    );
+    assert!(out.status.success(), "{}", common::text(&out));
+    let snaps = snapshots(&dir);
+    assert_eq!(snaps.len(), 7, "a snapshot every 0.5 s over 0-3 s");
+    for path in &snaps {
+        let (t, l2, rms) = still_water_figures_at(path, 0.006, 0.090);
+        println!(
+            "t {t:4.2} s: rms speed {:.2} mm/s, pressure L2 {:.3}%",
+            rms * 1e3,
+            l2 * 100.0
+        );
+        if t >= 0.5 - 1e-9 {
+            assert!(l2 <= 0.015, "t = {t} s: pressure L2 error {l2} above 1.5%");
+        }
+        if t >= 1.0 - 1e-9 {
+            assert!(rms <= 2.0e-3, "t = {t} s: rms speed {rms} m/s above 2 mm/s");
+        }
+    }
 }
 
 /// Still water with `ppe_walls = "predicted"` (`cases/still_water_2d.toml`, theta 0.03), 3 s from zero

@@ -6,9 +6,9 @@
 
 use super::schemes::{default_gradient, default_guess, default_wall_pressure};
 pub use super::schemes::{
-    CollisionModel, DsWalls, DtPolicy, GradientModel, InitialGuess, InitialPressure, ListRebuild,
-    PpeLaplacian, PpeSource, PpeSurface, PpeWalls, ShiftingModel, SideWalls, SurfacePressure,
-    SurfaceWalls, Turbulence, WallFrame, WallPressure, SPS_CS_GOTOH,
+    CollisionModel, DryWalls, DsWalls, DtPolicy, GradientModel, InitialGuess, InitialPressure,
+    ListRebuild, PpeLaplacian, PpeSource, PpeSurface, PpeWalls, ShiftingModel, SideWalls,
+    SurfacePressure, SurfaceWalls, Turbulence, WallFrame, WallPressure, SPS_CS_GOTOH,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -297,6 +297,10 @@ pub struct NumericsSpec {
     /// "mirror" (the fluid's images across the inner wall surfaces).
     #[serde(default)]
     pub surface_walls: SurfaceWalls,
+    /// The walls above the water: "walls" (as the wetted ones) or "air" (P = 0 in the PPE rows, no
+    /// pair in the gradient).
+    #[serde(default)]
+    pub dry_walls: DryWalls,
     /// The PPE Laplacian's weight: "standard" (W) or "higher_order" (Khayyer & Gotoh's HL).
     #[serde(default)]
     pub ppe_laplacian: PpeLaplacian,

@@ -65,6 +65,20 @@ pub enum SurfaceWalls {
     Mirror,
 }
 
+/// The wall particles above the water (no fluid within the Laplacian radius higher than half a
+/// spacing below them, along the body force): what the PPE rows and the gradient take them for.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DryWalls {
+    /// Walls like the wetted ones: the rows' Neumann condition, and the extrapolated pressure,
+    /// clamped at 0, in the gradient.
+    #[default]
+    Walls,
+    /// Air, as beyond the free surface: P = 0 in the rows (with `ppe_surface = "filled"` they also
+    /// count the air's share), and no pair in the gradient (docs/stability.md section 20).
+    Air,
+}
+
 /// The PPE Laplacian's weight (docs/method.md "Higher-order PPE operators").
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -4,8 +4,8 @@
 //! first violation is returned, naming the file and the key.
 
 use super::case::{
-    Case, CaseError, CollisionModel, DsWalls, DtPolicy, MotionMode, PpeSource, SideWalls,
-    SignalSpec, Turbulence, REQUIRED_FIELDS, SNAPSHOT_FIELDS,
+    Case, CaseError, CollisionModel, DryWalls, DsWalls, DtPolicy, MotionMode, PpeSource, SideWalls,
+    SignalSpec, Turbulence, WallPressure, REQUIRED_FIELDS, SNAPSHOT_FIELDS,
 };
 
 impl Case {
@@ -172,6 +172,12 @@ impl Case {
             return Err(self.bad(
                 "numerics.ds_walls",
                 "\"mirror\" is a form of the dynamic stabilisation: it needs numerics.collision_model = \"dynamic_stabilization\"",
+            ));
+        }
+        if n.dry_walls == DryWalls::Air && n.wall_pressure == WallPressure::Ppe {
+            return Err(self.bad(
+                "numerics.dry_walls",
+                "\"air\" applies to walls outside the PPE: with numerics.wall_pressure = \"ppe\" the walls solve it",
             ));
         }
         for (key, len) in [("tank.length", t.length), ("tank.height", t.height)] {

@@ -6,7 +6,7 @@ use crate::base::geometry::{Pose, Vec3};
 use crate::config::case::GradientModel;
 use crate::mps::gradient::{blended_gradient, gradient, surface_gradient, surface_share};
 use crate::mps::operators::{kernel_of_r2, laplacian_sum_listed, NearPairs};
-use crate::mps::ppe_rows::PpeRole;
+use crate::mps::ppe_rows::{PpeRole, DRY_WALL};
 use crate::mps::step::{Fluid, StepReport};
 use crate::mps::turbulence::pair_viscosity;
 use crate::particles::Kind;
@@ -35,11 +35,25 @@ impl Fluid<'_> {
         let d_over_n0 = prm.dim as f64 / self.nd.n0;
         let rho = prm.density;
         let mut pairs = NearPairs::default();
+        let (mut fj, mut fw) = (Vec::<u32>::new(), Vec::<f64>::new());
         for i in 0..n_owned {
             if self.p.kind[i] != Kind::Fluid {
                 continue;
             }
-            let (js, ws) = self.near.of(i);
+            let (mut js, mut ws) = self.near.of(i);
+            // With `dry_walls = "air"` the walls above the water are air to the gradient: no pair.
+            let code = &self.ppe_index;
+            if prm.dry_walls_air && js.iter().any(|&j| code[j as usize] == DRY_WALL) {
+                fj.clear();
+                fw.clear();
+                for (&j, &w) in js.iter().zip(ws) {
+                    if code[j as usize] != DRY_WALL {
+                        fj.push(j);
+                        fw.push(w);
+                    }
+                }
+                (js, ws) = (&fj[..], &fw[..]);
+            }
             let (pos, pressure) = (&self.p.pos, &self.p.pressure);
             let grad = match prm.gradient {
                 GradientModel::CorrectedInterior => match self.near_boundary(i, js) {

@@ -2,9 +2,9 @@
 //! scheme's options and the density term's weight per step.
 
 use crate::config::case::{
-    Case, CollisionModel, DsWalls, GradientModel, PpeLaplacian, PpeSource, PpeSurface, PpeWalls,
-    ShiftingModel, SideWalls, SurfacePressure, SurfaceWalls, Turbulence, WallFrame, WallPressure,
-    SPS_CS_GOTOH,
+    Case, CollisionModel, DryWalls, DsWalls, GradientModel, PpeLaplacian, PpeSource, PpeSurface,
+    PpeWalls, ShiftingModel, SideWalls, SurfacePressure, SurfaceWalls, Turbulence, WallFrame,
+    WallPressure, SPS_CS_GOTOH,
 };
 use crate::mps::shifting::LindShift;
 use crate::tank::side_walls::SideWallShear;
@@ -45,6 +45,9 @@ pub struct FluidParams {
     pub ppe_wall_head: bool,
     /// Those walls enter the source's divergence with u + dt (g - a) (`ppe_walls = "predicted"`).
     pub ppe_wall_predicted: bool,
+    /// The walls above the water are air: P = 0 in the PPE rows, no pair in the gradient
+    /// (`numerics.dry_walls = "air"`).
+    pub dry_walls_air: bool,
     /// Rows beside the free surface count the support's missing share at P = 0
     /// (`ppe_surface = "filled"`).
     pub ppe_surface_filled: bool,
@@ -121,6 +124,7 @@ impl FluidParams {
             wall_mirror: n.wall_pressure == WallPressure::Mirror,
             wall_accelerating: n.wall_frame == WallFrame::Accelerating,
             ppe_wall_head: n.ppe_walls.has_head() && n.wall_pressure != WallPressure::Ppe,
+            dry_walls_air: n.dry_walls == DryWalls::Air,
             ppe_wall_predicted: n.ppe_walls == PpeWalls::Predicted
                 && n.wall_pressure != WallPressure::Ppe,
             ppe_surface_filled: n.ppe_surface == PpeSurface::Filled,

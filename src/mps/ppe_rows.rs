@@ -18,6 +18,10 @@ pub const DIRICHLET: i32 = -1;
 /// Code of a particle outside the PPE (a dummy, an inactive wall, a wall whose pressure is extrapolated,
 /// a boundary particle out of the scene): its neighbours' rows leave it out, a zero-gradient boundary.
 pub const NEUMANN: i32 = -2;
+/// Code of a wall particle above the water with `dry_walls = "air"` (no fluid within the Laplacian
+/// radius higher than l0/2 below it): outside the PPE like [`NEUMANN`], but the rows count it as air
+/// at P = 0, and the gradient leaves it out.
+pub const DRY_WALL: i32 = -3;
 
 /// A particle's part in the PPE. Stored as one `i32` per local particle, the code, so the ghost
 /// exchange carries it: an unknown's global row (>= 0), [`DIRICHLET`] or [`NEUMANN`].
@@ -167,7 +171,8 @@ impl RowConstants {
 /// (known) to the right-hand side: the Neumann condition dP/dn = rho (g - a) . n that the extrapolated
 /// wall pressure and the gradient use. With `filled_n0` and a [`DIRICHLET`] j among the pairs, the
 /// support's missing share n0 - sum_j W(r_ij) (all pairs, walls included) enters as neighbours at
-/// P = 0: the diagonal gains its a.
+/// P = 0: the diagonal gains its a. A [`DRY_WALL`] j is air: a neighbour at P = 0 (the diagonal gains
+/// a_ij, no head), and like a Dirichlet neighbour it brings in the missing share.
 pub fn build_row(
     d: &RowData,
     c: &RowConstants,
@@ -181,11 +186,17 @@ pub fn build_row(
     row.clear();
     row.push((d.code[i], 0.0));
     let mut support = 0.0;
+    let mut beside_air = false;
     for (&j, &w) in lap.0.iter().zip(lap.1) {
         let j = j as usize;
         let wl = c.lap_weight.of(w);
         support += wl;
         let role = PpeRole::of(d.code[j]);
+        if d.code[j] == DRY_WALL {
+            diag += c.lap_factor * wl;
+            beside_air = true;
+            continue;
+        }
         if role == PpeRole::Neumann {
             if let Some(head) = d.head {
                 known += c.lap_factor * wl * head[j].dot(&(d.pos[j] - d.pos[i]));
@@ -200,11 +211,10 @@ pub fn build_row(
                 _ => known += a * d.dirichlet[j],
             }
         }
+        beside_air |= role == PpeRole::Dirichlet;
     }
-    // A second pass over the pairs, only with a filled surface: the default rows stay as they were.
     if let Some(n0) = c.filled_n0 {
-        let dirichlet = |&j: &u32| PpeRole::of(d.code[j as usize]) == PpeRole::Dirichlet;
-        if lap.0.iter().any(dirichlet) {
+        if beside_air {
             diag += c.lap_factor * (n0 - support).max(0.0);
         }
     }
@@ -380,6 +390,28 @@ mod tests {
         let mut row_if = Vec::new();
         build_row(&di, &filled, 0, near, (lap.j(), lap.w()), &mut row_if);
         assert_eq!(row_if, row_i);
+
+        // A dry wall: the Neumann neighbour at (-1, 0), W = 1, taken as air. The diagonal gains its
+        // a = 2 at P = 0, and the head's term is gone (the rhs of the rows without a head).
+        let mut code_d = code;
+        code_d[3] = DRY_WALL;
+        let dd = RowData {
+            code: &code_d,
+            ..dh
+        };
+        let mut row_d = Vec::new();
+        let rhs_d = build_row(&dd, &c, 0, near, (lap.j(), lap.w()), &mut row_d);
+        let diag = |r: &[(PetscInt, f64)]| r.iter().find(|e| e.0 == 5).map_or(f64::NAN, |e| e.1);
+        assert!((diag(&row_d) - diag(&row) - 2.0).abs() < 1e-12, "{row_d:?}");
+        assert_eq!(row_d.len(), row.len());
+        assert!((rhs_d - 1070.0).abs() < 1e-12 * 1070.0, "rhs {rhs_d}");
+        // With a filled surface and no Dirichlet neighbour, the dry wall alone brings the air's
+        // share: the support 3 + 3/17 misses 31/17 of n0 = 5, so the diagonal gains 2 + 62/17.
+        code_i[3] = DRY_WALL;
+        let did = RowData { code: &code_i, ..d };
+        build_row(&did, &filled, 0, near, (lap.j(), lap.w()), &mut row_if);
+        let gain = diag(&row_if) - diag(&row_i);
+        assert!((gain - (2.0 + 62.0 / 17.0)).abs() < 1e-12, "gain {gain}");
     }
 
     /// On an interior particle of the ideal lattice both Laplacians give lap P of P = x^2 + 2 y^2 + 3

@@ -8,7 +8,7 @@ use crate::mps::fault;
 use crate::mps::operators::NearPairs;
 use crate::mps::ppe_rows::{
     build_row, checked_first_row, predicted_velocities, LapWeight, PpeRole, RowConstants, RowData,
-    SourceForm, DIRICHLET, NEUMANN,
+    SourceForm, DIRICHLET, DRY_WALL, NEUMANN,
 };
 use crate::mps::step::{Fluid, StepError, StepReport};
 use crate::parallel::domain::Domain;
@@ -23,6 +23,21 @@ impl Fluid<'_> {
     fn is_unknown(&self, i: usize) -> bool {
         let k = self.p.kind[i];
         !self.surface[i] && (k == Kind::Fluid || (self.active_wall[i] && self.params.wall_ppe))
+    }
+
+    /// True when owned particle i is an active wall above the water: no fluid within the Laplacian
+    /// radius lies above a point half a spacing below it, along the body force rho (g - a).
+    fn is_dry_wall(&self, i: usize) -> bool {
+        if self.p.kind[i] != Kind::Wall || !self.active_wall[i] {
+            return false;
+        }
+        let at = self.p.pos[i];
+        let down = self.body_force_at(&at).normalize();
+        let (re2, half) = (self.lap.re * self.lap.re, 0.5 * self.params.l0);
+        !self.nbrs.of(i).iter().any(|&k| {
+            let d = self.p.pos[k as usize] - at;
+            self.p.kind[k as usize] == Kind::Fluid && d.norm_squared() < re2 && d.dot(&down) <= half
+        })
     }
 
     /// Numbers the unknowns, this rank's after the lower ranks', and gives every local particle its
@@ -52,7 +67,11 @@ impl Fluid<'_> {
             let k = self.p.kind[i];
             let dirichlet = self.surface[i] && (k == Kind::Fluid || self.params.wall_ppe);
             if !PpeRole::of(self.ppe_index[i]).is_unknown() && !dirichlet {
-                self.ppe_index[i] = NEUMANN;
+                self.ppe_index[i] = if self.params.dry_walls_air && self.is_dry_wall(i) {
+                    DRY_WALL
+                } else {
+                    NEUMANN
+                };
             }
         }
         domain.update_ghosts_i32(&mut self.ppe_index, n_owned)?;

@@ -432,6 +432,33 @@ fn still_water_figures_at(path: &std::path::Path, l0: f64, level: f64) -> (f64, 
     (s.time_s, (num / den).sqrt(), (v2 / n as f64).sqrt())
 }
 
+/// The still-water targets on each snapshot of a run of spacing `l0` whose water's top is at `level`:
+/// from 0.5 s the pressure of the particles deeper than 3 l0 within 1.5% (L2) of rho g (h - y), from
+/// 1 s the fluid's rms speed at most 2 mm/s. Returns (t, rms speed) per snapshot.
+fn assert_still_water_targets(
+    snaps: &[std::path::PathBuf],
+    l0: f64,
+    level: f64,
+) -> Vec<(f64, f64)> {
+    let mut rms_at = Vec::new();
+    for path in snaps {
+        let (t, l2, rms) = still_water_figures_at(path, l0, level);
+        println!(
+            "t {t:5.2} s: rms speed {:.2} mm/s, pressure L2 {:.3}%",
+            rms * 1e3,
+            l2 * 100.0
+        );
+        if t >= 0.5 - 1e-9 {
+            assert!(l2 <= 0.015, "t = {t} s: pressure L2 error {l2} above 1.5%");
+        }
+        if t >= 1.0 - 1e-9 {
+            assert!(rms <= 2.0e-3, "t = {t} s: rms speed {rms} m/s above 2 mm/s");
+        }
+        rms_at.push((t, rms));
+    }
+    rms_at
+}
+
 /// Still water for 20 s at the CFL step with the consistent gradient (`cases/still_water_2d.toml`: the
 /// exact P_j - P_i inside, 3% of the P_min repulsion at the walls, beside the surface the whole
 /// repulsion within 1 l0 of a surface particle falling to none at re, predicted walls, the zero at the
@@ -458,22 +485,7 @@ fn still_water_2d_twenty_seconds_at_the_cfl_step() {
     assert!(out.status.success(), "{}", common::text(&out));
     let snaps = snapshots(&dir);
     assert_eq!(snaps.len(), 41, "a snapshot every 0.5 s over 0-20 s");
-    let mut rms_at = Vec::new();
-    for path in &snaps {
-        let (t, l2, rms) = still_water_figures(path);
-        println!(
-            "t {t:5.2} s: rms speed {:.2} mm/s, pressure L2 {:.3}%",
-            rms * 1e3,
-            l2 * 100.0
-        );
-        if t >= 0.5 - 1e-9 {
-            assert!(l2 <= 0.015, "t = {t} s: pressure L2 error {l2} above 1.5%");
-        }
-        if t >= 1.0 - 1e-9 {
-            assert!(rms <= 2.0e-3, "t = {t} s: rms speed {rms} m/s above 2 mm/s");
-        }
-        rms_at.push((t, rms));
-    }
+    let rms_at = assert_still_water_targets(&snaps, 0.004, 0.092);
     let mean = |a: f64, b: f64| {
         let v: Vec<f64> = rms_at
             .iter()
@@ -530,20 +542,7 @@ fn still_water_3d_section_with_the_dry_walls_as_air() {
     assert!(out.status.success(), "{}", common::text(&out));
     let snaps = snapshots(&dir);
     assert_eq!(snaps.len(), 7, "a snapshot every 0.5 s over 0-3 s");
-    for path in &snaps {
-        let (t, l2, rms) = still_water_figures_at(path, 0.006, 0.090);
-        println!(
-            "t {t:4.2} s: rms speed {:.2} mm/s, pressure L2 {:.3}%",
-            rms * 1e3,
-            l2 * 100.0
-        );
-        if t >= 0.5 - 1e-9 {
-            assert!(l2 <= 0.015, "t = {t} s: pressure L2 error {l2} above 1.5%");
-        }
-        if t >= 1.0 - 1e-9 {
-            assert!(rms <= 2.0e-3, "t = {t} s: rms speed {rms} m/s above 2 mm/s");
-        }
-    }
+    assert_still_water_targets(&snaps, 0.006, 0.090);
 }
 
 /// Still water with `ppe_walls = "predicted"` (`cases/still_water_2d.toml`, theta 0.03), 3 s from zero
